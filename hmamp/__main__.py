@@ -1,0 +1,5 @@
+import sys
+
+from hmamp.cli import main
+
+sys.exit(main())

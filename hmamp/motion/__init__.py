@@ -1,0 +1,1 @@
+"""Reference motion: clips of human tool use, the AMP feature function, the motion dataset."""
