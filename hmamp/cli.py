@@ -62,6 +62,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"hmamp: error: {e.line()}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. `hmamp motion inspect ... | head`
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print("hmamp: interrupted", file=sys.stderr)
         return 130

@@ -1,0 +1,201 @@
+"""DPPCP, the direct path-planning control policy: a planned hammer-head path, no learning.
+
+Per environment, at reset, the planner lays a Cartesian path for the hammer head (site
+``head``, the striking face): from its start, by a minimum-jerk segment, to a via point straight
+above the nail head (a straight vertical approach keeps the head off the nail's edge), a short
+pause, then a minimum-jerk down-stroke aimed ``overshoot`` below the nail head so that the face
+is still moving when it meets the nail.  Differential inverse kinematics (damped least squares
+on ``mj_jacSite``) turns the path into joint targets on a private ``MjData``, holding the face
+pointing down with the rotational Jacobian and pulling the redundant degree of freedom toward
+the home pose.  The targets are sent as actions ``(q_target - default_qpos) / 0.5`` through the
+same ``HammerEnv.step`` (same PD, torque and speed limits) as the learned policies.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from hmamp.sim import gen3
+
+ACTION_SCALE = 0.5  # rad per action unit: target = default_qpos + 0.5 * action (the env's convention)
+
+
+@dataclass
+class DPPCPConfig:
+    via_height: float = 0.12  # m above the nail head
+    overshoot: float = 0.03  # m below the nail head: where the down-stroke aims
+    approach_speed: float = 0.35  # m/s mean head speed from the start to the via point, at most
+    approach_time: float = 0.5  # s, at least
+    pause: float = 0.16  # s at the via point, for the PD to catch up
+    strike_time: float = 0.3  # s of the down-stroke, at least
+    speed_margin: float = 0.85  # fraction of the joint speed limits the plan may use
+    grid: int = 40  # IK waypoints per segment (the plan is retimed along them)
+    ik_iters: int = 3  # damped-least-squares iterations per waypoint (warm-started)
+    ik_damping: float = 1e-2  # lambda of (J J^T + lambda^2 I)^-1
+    orientation_weight: float = 0.3  # m per rad: weight of the face-down error beside position
+    nullspace_gain: float = 0.2  # 1/iteration: pull toward the home pose in the Jacobian's nullspace
+    head_site: str = "head"
+
+
+MJ_PEAK_RATE = 1.875  # max of d/ds (10 s^3 - 15 s^4 + 6 s^5), at s = 1/2
+
+
+def minimum_jerk_phase(s: np.ndarray) -> np.ndarray:
+    """Minimum-jerk phase ``10 s^3 - 15 s^4 + 6 s^5`` of the normalised time ``s``, clipped to [0, 1]."""
+    s = np.clip(np.asarray(s, dtype=np.float64), 0.0, 1.0)
+    return 10 * s**3 - 15 * s**4 + 6 * s**5
+
+
+@dataclass
+class Segment:
+    """A straight head segment ``p0 -> p1`` (m), solved by IK on a grid of path fractions."""
+
+    p0: np.ndarray
+    p1: np.ndarray
+    q_grid: np.ndarray  # (grid, 7) rad at path fractions linspace(0, 1, grid)
+    duration: float  # s, minimum-jerk timing along the segment
+
+    def q_at(self, t: np.ndarray) -> np.ndarray:
+        """Joint targets (len(t), 7) at times ``t`` (s) from the segment's start."""
+        sigma = minimum_jerk_phase(np.asarray(t) / self.duration)
+        grid = np.linspace(0.0, 1.0, len(self.q_grid))
+        return np.stack([np.interp(sigma, grid, self.q_grid[:, j]) for j in range(self.q_grid.shape[1])], axis=1)
+
+    def min_duration(self, speed_limit: np.ndarray) -> float:
+        """Shortest minimum-jerk duration (s) whose joint speeds stay within ``speed_limit`` (rad/s)."""
+        dq_dsigma = np.abs(np.diff(self.q_grid, axis=0)) * (len(self.q_grid) - 1)
+        return float(MJ_PEAK_RATE * np.max(dq_dsigma / speed_limit))
+
+
+def arm_dofs(model: mujoco.MjModel) -> np.ndarray:
+    """qpos addresses (== dof addresses) of the 7 arm joints: the joints the actuators drive."""
+    if model.nu >= 7:
+        joints = model.actuator_trnid[:7, 0]
+    else:
+        joints = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE][:7]
+    return np.asarray([model.jnt_dofadr[j] for j in joints]), np.asarray([model.jnt_qposadr[j] for j in joints])
+
+
+class DifferentialIK:
+    """Damped-least-squares IK of the head site's position with its face held pointing down."""
+
+    def __init__(self, model: mujoco.MjModel, home_qpos: np.ndarray, cfg: DPPCPConfig) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.cfg = cfg
+        self.site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, cfg.head_site)
+        if self.site < 0:
+            raise ValueError(f"model has no site {cfg.head_site!r}")
+        self.dofs, self.qadr = arm_dofs(model)
+        self.home = np.asarray(home_qpos, dtype=np.float64)
+        self.lo = model.jnt_range[model.actuator_trnid[:7, 0], 0] if model.nu >= 7 else None
+        self.hi = model.jnt_range[model.actuator_trnid[:7, 0], 1] if model.nu >= 7 else None
+        self.limited = model.jnt_limited[model.actuator_trnid[:7, 0]].astype(bool) if model.nu >= 7 else None
+        self._jp = np.zeros((3, model.nv))
+        self._jr = np.zeros((3, model.nv))
+        # The face normal in the site frame: whatever local axis points straight down at home.
+        self.set_q(self.home)
+        self.face_local = self.data.site_xmat[self.site].reshape(3, 3).T @ np.array([0.0, 0.0, -1.0])
+
+    def set_q(self, q: np.ndarray) -> None:
+        self.data.qpos[self.qadr] = q
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+
+    def head(self) -> np.ndarray:
+        return self.data.site_xpos[self.site].copy()
+
+    def solve(self, q: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Joint angles (7,) near ``q`` that put the head at ``goal`` (m) with the face down."""
+        cfg = self.cfg
+        q = np.array(q, dtype=np.float64)
+        down = np.array([0.0, 0.0, -1.0])
+        for _ in range(cfg.ik_iters):
+            self.set_q(q)
+            mujoco.mj_jacSite(self.model, self.data, self._jp, self._jr, self.site)
+            normal = self.data.site_xmat[self.site].reshape(3, 3) @ self.face_local
+            # Only the two rotations that tilt the face matter; the spin about its normal is free.
+            tilt = np.eye(3) - np.outer(normal, normal)
+            jac = np.vstack([self._jp[:, self.dofs], cfg.orientation_weight * tilt @ self._jr[:, self.dofs]])
+            err = np.concatenate([goal - self.head(), cfg.orientation_weight * np.cross(normal, down)])
+            jjt = jac @ jac.T + cfg.ik_damping**2 * np.eye(6)
+            jpinv = jac.T @ np.linalg.solve(jjt, np.eye(6))
+            dq = jpinv @ err + (np.eye(7) - jpinv @ jac) @ (cfg.nullspace_gain * (self.home - q))
+            q = q + dq
+            if self.limited is not None:
+                q = np.where(self.limited, np.clip(q, self.lo, self.hi), q)
+        return q
+
+    def segment(self, q0: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+        """Joint angles ``(grid, 7)`` along the straight head segment ``p0 -> p1``, warm-started at ``q0``."""
+        q = np.array(q0, dtype=np.float64)
+        out = np.empty((self.cfg.grid, 7))
+        for k, f in enumerate(np.linspace(0.0, 1.0, self.cfg.grid)):
+            q = self.solve(q, p0 + f * (p1 - p0))
+            out[k] = q
+        return out
+
+
+def plan(ik: DifferentialIK, target: np.ndarray, cfg: DPPCPConfig, speed_limit: np.ndarray) -> list[Segment]:
+    """The two segments start -> via -> strike for a nail head at ``target`` (m), timed within the limits."""
+    ik.set_q(ik.home)
+    start = ik.head()  # every episode starts at the home pose
+    via = np.asarray(target, dtype=np.float64) + [0.0, 0.0, cfg.via_height]
+    end = np.asarray(target, dtype=np.float64) - [0.0, 0.0, cfg.overshoot]
+    q_app = ik.segment(ik.home, start, via)
+    q_hit = ik.segment(q_app[-1], via, end)
+    lim = cfg.speed_margin * np.asarray(speed_limit, dtype=np.float64)
+    approach = Segment(start, via, q_app, 0.0)
+    strike = Segment(via, end, q_hit, 0.0)
+    approach.duration = max(cfg.approach_time, np.linalg.norm(via - start) / cfg.approach_speed, approach.min_duration(lim))
+    strike.duration = max(cfg.strike_time, strike.min_duration(lim))
+    return [approach, strike]
+
+
+def joint_schedule(segments: list[Segment], pause: float, dt: float, steps: int) -> np.ndarray:
+    """Joint targets ``(steps, 7)`` at the end of each control step: approach, pause, strike, hold."""
+    approach, strike = segments
+    t = (np.arange(steps) + 1) * dt
+    q = approach.q_at(t)
+    later = t > approach.duration + pause
+    q[later] = strike.q_at(t[later] - approach.duration - pause)
+    return q
+
+
+class DPPCPController:
+    """The DPPCP baseline as a controller: ``reset(env)`` plans, ``act(obs, env)`` tracks the plan."""
+
+    def __init__(self, cfg: DPPCPConfig | None = None) -> None:
+        self.cfg = cfg or DPPCPConfig()
+        self._ik: DifferentialIK | None = None
+        self.q_plan: np.ndarray | None = None  # (N, steps, 7) rad
+        self.strike_start: np.ndarray | None = None  # (N,) s from the episode start
+        self.step_count: np.ndarray | None = None
+
+    def reset(self, env, env_ids: np.ndarray | None = None) -> None:
+        """Plan for every env (or ``env_ids``) from its nail target; call after ``env.reset``."""
+        if self._ik is None or self._ik.model is not env.model:
+            self._ik = DifferentialIK(env.model, env.default_qpos, self.cfg)
+        n = env.num_envs
+        steps = int(env.cfg.episode_steps)
+        if self.q_plan is None or self.q_plan.shape[:2] != (n, steps):
+            self.q_plan = np.zeros((n, steps, 7))
+            self.strike_start = np.zeros(n)
+            self.step_count = np.zeros(n, dtype=np.int64)
+        ids = np.arange(n) if env_ids is None else np.asarray(env_ids)
+        targets = env.targets()
+        for i in ids:
+            segments = plan(self._ik, targets[i], self.cfg, gen3.VELOCITY_LIMIT)
+            self.q_plan[i] = joint_schedule(segments, self.cfg.pause, env.cfg.control_dt, steps)
+            self.strike_start[i] = segments[0].duration + self.cfg.pause
+            self.step_count[i] = 0
+
+    def act(self, obs: np.ndarray, env) -> np.ndarray:
+        """Actions (N, 7): the planned joint targets of this step, as ``(q - default_qpos) / 0.5``."""
+        k = np.minimum(self.step_count, self.q_plan.shape[1] - 1)
+        q = self.q_plan[np.arange(len(k)), k]
+        self.step_count += 1
+        return ((q - np.asarray(env.default_qpos)) / ACTION_SCALE).astype(np.float32)

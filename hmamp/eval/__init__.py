@@ -1,0 +1,1 @@
+"""Evaluation: metrics, trials, the report and the demo."""

@@ -1,0 +1,122 @@
+"""``hmamp evaluate``, ``hmamp report``, ``hmamp demo``."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+from hmamp.errors import UserError
+from hmamp.fileio import ensure_writable_dir
+
+
+def _positive(name: str):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise UserError(f"expected a whole number, got {text!r}", name) from None
+        if v < 1:
+            raise UserError(f"must be at least 1, got {v}", name)
+        return v
+
+    return parse
+
+
+def check_output_file(path: str | None, option: str) -> None:
+    """Fail before any work when an output file's folder cannot be created or written."""
+    if path is None:
+        return
+    p = Path(path)
+    if p.is_dir():
+        raise UserError("is a folder, expected a file path", option)
+    try:
+        ensure_writable_dir(p.parent if str(p.parent) else ".")
+    except UserError as e:
+        raise UserError(e.what, f"{option} {path}") from None
+
+
+def eval_env_config(num_envs: int, clean: bool):
+    from hmamp.sim.env import EnvConfig
+
+    cfg = dataclasses.replace(EnvConfig(), num_envs=num_envs)
+    if clean:
+        cfg = dataclasses.replace(cfg, randomize=False, obs_noise=False)
+    return cfg
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from hmamp.eval import evaluate as ev
+    from hmamp.fileio import write_json, write_text
+    from hmamp.sim.env import HammerEnv
+
+    check_output_file(args.json, "--json")
+    check_output_file(args.csv, "--csv")
+    env_cfg = eval_env_config(min(args.envs, args.trials), args.clean)
+    layout = HammerEnv(dataclasses.replace(env_cfg, num_envs=1)).obs_layout
+    controller, source = ev.make_controller(args.method, layout, args.run, args.policy)
+    humans = ev.human_head_paths(args.motions)
+    placements = ev.nail_placements(env_cfg, args.trials, args.seed)
+    trials = ev.run_trials(controller, env_cfg, placements, args.seed, humans, desc=f"evaluate {args.method}")
+    result = ev.result_dict(args.method, source, args.seed, env_cfg, trials, humans)
+    randomized = "off" if args.clean else "on (as in training)"
+    print(f"{args.method}: {args.trials} trials, seed {args.seed}, source {source}; randomization and observation noise {randomized}")
+    print(ev.format_table({args.method: result["summary"]}))
+    if args.json:
+        write_json(args.json, result)
+    if args.csv:
+        write_text(args.csv, ev.csv_text(trials))
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from hmamp.eval.report import write_report
+
+    write_report(args.runs, args.out, args.eval or [], videos=not args.no_video)
+    print(f"report written to {Path(args.out) / 'index.md'} and index.html")
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from hmamp.eval.demo import run_demo
+
+    return run_demo(args)
+
+
+def add_evaluate_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--trials", type=_positive("--trials"), default=100, help="number of nail placements (default 100)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the placements and the randomization (default 0)")
+    p.add_argument("--envs", type=_positive("--envs"), default=50, help="parallel environments per batch (default 50)")
+    p.add_argument("--clean", action="store_true", help="turn domain randomization and observation noise off")
+    p.add_argument("--motions", nargs="+", metavar="PATH", help="human clips for the Frechet distance (default: built-in)")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "evaluate",
+        help="run a method on random nail placements; mean +- 95%% CI of every metric",
+        description="Evaluate a method on N random nail placements (the same for every method given the seed). "
+        "Randomization and observation noise are on as in training unless --clean.",
+    )
+    p.add_argument("--method", required=True, choices=("hmamp", "rl-noamp", "dppcp"))
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--run", metavar="DIR", help="training run folder (its policy.pt or newest checkpoint)")
+    src.add_argument("--policy", metavar="FILE", help="a policy.pt file")
+    add_evaluate_args(p)
+    p.add_argument("--json", metavar="PATH", help="write summary, per-trial metrics and traces as JSON")
+    p.add_argument("--csv", metavar="PATH", help="write per-trial metrics as CSV")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("report", help="write the comparison report (markdown, HTML, figures, videos)")
+    p.add_argument("runs", nargs="*", metavar="RUN_DIR", help="training run folders (their metrics.csv feeds the curves)")
+    p.add_argument("--out", default="report", help="output folder (default report/)")
+    p.add_argument("--eval", nargs="+", metavar="JSON", help="evaluation files written by hmamp evaluate --json")
+    p.add_argument("--no-video", action="store_true", help="skip the MP4s")
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("demo", help="evaluate the shipped policies against the baselines and write the report")
+    p.add_argument("--out", default="report", help="report folder (default report/)")
+    p.add_argument("--train", action="store_true", help="retrain the policies first")
+    add_evaluate_args(p)
+    p.set_defaults(func=cmd_demo, trials=20)

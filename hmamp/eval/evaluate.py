@@ -1,0 +1,299 @@
+"""Trials of a controller on HammerEnv: nail placements, per-trial metrics, mean +- 95 % CI.
+
+A *trial* is one episode of one environment with the nail at one placement.  Placements are
+drawn from the seed alone (uniform over the environment's nail region), so every method meets
+the same nails for the same seed.  Trials run in batches of ``envs`` parallel environments,
+each environment playing exactly one episode (its later auto-reset episodes are ignored).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol, Sequence
+
+import numpy as np
+from scipy import stats
+
+from hmamp.errors import UserError
+from hmamp.eval import metrics
+from hmamp.motion.features import HEAD, PIVOT, strike_plane_rotation
+from hmamp.progress import bar
+
+METHODS = ("hmamp", "rl-noamp", "dppcp")
+DATA_DIR = Path(__file__).resolve().parents[1] / "data"
+SHIPPED_POLICIES = {"hmamp": "hmamp_policy.pt", "rl-noamp": "rl_noamp_policy.pt"}
+FORCE_WINDOW = 10  # control steps before the knock kept in the force trace
+
+# (key, label, unit, scale for display); every metric of metrics.TrialMetrics, in table order.
+METRIC_ROWS = (
+    ("success", "success rate", "%", 100.0),
+    ("knock_impulse", "knock impulse", "N*s", 1.0),
+    ("arm_energy", "arm energy to knock", "J", 1.0),
+    ("efficiency", "energy efficiency I/E", "s/m", 1.0),
+    ("vertical_ratio", "vertical force ratio", "", 1.0),
+    ("frechet", "Frechet distance to human", "m", 1.0),
+    ("time_to_knock", "time to knock", "s", 1.0),
+    ("nail_depth", "nail depth driven", "mm", 1000.0),
+    ("peak_torque", "peak joint torque", "N*m", 1.0),
+    ("backswing", "backswing rate", "%", 100.0),
+    ("head_rise", "max head rise", "m", 1.0),
+)
+
+
+class Controller(Protocol):
+    def reset(self, env) -> None: ...
+
+    def act(self, obs: np.ndarray, env) -> np.ndarray: ...
+
+
+class PolicyController:
+    """A learned policy as a controller: the deterministic mean action of ``policy.act``."""
+
+    def __init__(self, policy) -> None:
+        self.policy = policy
+
+    def reset(self, env) -> None:
+        pass
+
+    def act(self, obs: np.ndarray, env) -> np.ndarray:
+        return self.policy.act(obs)
+
+
+@dataclass
+class Trial:
+    """One evaluated episode: where the nail stood, its metrics, and the traces for the report."""
+
+    index: int
+    nail_xy: tuple[float, float]
+    metrics: metrics.TrialMetrics
+    head_path: np.ndarray  # (K, 3) m, strike-plane frame relative to the nail head, start -> knock
+    force_t: np.ndarray  # (W,) s, end of each step relative to the knock step's end (0 = knock)
+    force_mean: np.ndarray  # (W, 3) N, step-mean nail force (impulse / dt)
+    force_peak: np.ndarray  # (W,) N, peak nail force within each step
+
+    def trace(self) -> dict[str, Any]:
+        return {
+            "head_path": np.round(self.head_path, 5).tolist(),
+            "force_t": np.round(self.force_t, 5).tolist(),
+            "force_mean": np.round(self.force_mean, 3).tolist(),
+            "force_peak": np.round(self.force_peak, 3).tolist(),
+        }
+
+
+def find_policy_file(run_dir: str | Path) -> Path:
+    """The policy inside a run folder: ``policy.pt``, else the newest ``*.pt`` found below it."""
+    run = Path(run_dir)
+    if not run.is_dir():
+        raise UserError("run folder not found", str(run))
+    direct = run / "policy.pt"
+    if direct.is_file():
+        return direct
+    found = sorted(run.rglob("*.pt"), key=lambda p: p.stat().st_mtime, reverse=True)
+    policies = [p for p in found if p.name == "policy.pt"]
+    if policies:
+        return policies[0]
+    if found:
+        return found[0]
+    raise UserError("run folder holds no policy.pt or checkpoint", str(run))
+
+
+def load_policy_file(path: Path, obs_layout) -> Any:
+    """A policy from ``policy.pt`` or from a training checkpoint, refused on another obs layout."""
+    from hmamp.learn import policy as learn_policy
+
+    try:
+        return learn_policy.load_policy(path, obs_layout=obs_layout)
+    except UserError as e:
+        if "not an hmamp policy file" not in e.what:
+            raise
+    from_checkpoint = getattr(learn_policy, "policy_from_checkpoint", None)
+    if from_checkpoint is None:
+        raise UserError("not an hmamp policy file (export one with policy.pt)", str(path))
+    return from_checkpoint(path, obs_layout=obs_layout)
+
+
+def make_controller(method: str, env_obs_layout, run: str | None = None, policy: str | None = None):
+    """``(controller, source)``: the DPPCP planner, or a learned policy from --policy / --run / shipped."""
+    if method not in METHODS:
+        raise UserError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}", "--method")
+    if method == "dppcp":
+        if run or policy:
+            raise UserError("dppcp plans its path and loads no policy", "--run/--policy")
+        from hmamp.baselines.dppcp import DPPCPController
+
+        return DPPCPController(), "planner (no learning)"
+    if policy:
+        path = Path(policy)
+    elif run:
+        path = find_policy_file(run)
+    else:
+        path = DATA_DIR / SHIPPED_POLICIES[method]
+        if not path.is_file():
+            raise UserError(f"no shipped {method} policy; pass --run DIR or --policy FILE", str(path))
+    return PolicyController(load_policy_file(path, env_obs_layout)), str(path)
+
+
+def nail_placements(env_cfg, n: int, seed: int) -> np.ndarray:
+    """``(n, 2)`` nail (x, y) positions, m, uniform over the env's nail region, from ``seed`` only."""
+    from hmamp.sim.env import nail_region
+
+    (x0, x1), (y0, y1) = nail_region(env_cfg)
+    rng = np.random.default_rng([seed, 0x4E41494C])  # a stream of its own: "NAIL"
+    return np.stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)], axis=1)
+
+
+def human_head_paths(paths: Sequence[str | Path] | None) -> list[np.ndarray]:
+    """The human clips' head paths to the strike (strike-plane frame, relative to the strike point)."""
+    from hmamp.motion.clip import default_motion_paths, load_clips
+
+    return [c.head_path_to_strike() for c in load_clips(paths or default_motion_paths())]
+
+
+def _force_trace(sig: dict[str, np.ndarray], span, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    end = len(sig["peak_force"]) if span is None else span[1]
+    knock = end - 1 if span is None else span[0]
+    lo = max(0, knock - FORCE_WINDOW)
+    steps = np.arange(lo, end)
+    return (steps - knock) * dt, sig["impulse"][lo:end] / dt, sig["peak_force"][lo:end]
+
+
+def run_trials(
+    controller: Controller,
+    env_cfg,
+    placements: np.ndarray,
+    seed: int,
+    human_paths: Sequence[np.ndarray],
+    show_progress: bool = True,
+    desc: str = "evaluate",
+) -> list[Trial]:
+    """Play one episode per placement, ``env_cfg.num_envs`` at a time; the metrics of each."""
+    from hmamp.sim.env import HammerEnv
+
+    n_env = int(env_cfg.num_envs)
+    env = HammerEnv(env_cfg, seed=seed)
+    dt = float(env_cfg.control_dt)
+    steps = int(env_cfg.episode_steps)
+    trials: list[Trial] = []
+    with bar(len(placements), desc, unit="trial", disable=not show_progress) as pbar:
+        for b0 in range(0, len(placements), n_env):
+            batch = placements[b0 : b0 + n_env]
+            nb = len(batch)
+            xy = np.concatenate([batch, np.repeat(batch[-1:], n_env - nb, axis=0)])  # pad the last batch
+            obs = env.reset(seed=seed + b0, nail_xy=xy)
+            controller.reset(env)
+            kp0 = env.keypoints()
+            target = env.targets()
+            rot = strike_plane_rotation(kp0[:, PIVOT], target)
+            head0 = kp0[:, HEAD].copy()
+            rec: dict[str, list[np.ndarray]] = {}
+            alive = np.ones(n_env, dtype=bool)
+            length = np.full(n_env, steps, dtype=np.int64)
+            success = np.zeros(n_env, dtype=bool)
+            for t in range(steps):
+                obs, _, terminated, truncated, info = env.step(controller.act(obs, env))
+                for k, v in info["signals"].items():
+                    rec.setdefault(k, []).append(np.array(v, copy=True))
+                done = (np.asarray(terminated) | np.asarray(truncated)) & alive
+                success |= np.asarray(info["success"], dtype=bool) & alive
+                length[done] = t + 1
+                alive &= ~done
+                if not alive[:nb].any():
+                    break
+            arrays = {k: np.stack(v, axis=1) for k, v in rec.items()}  # (n_env, T, ...)
+            for i in range(nb):
+                sig = {k: v[i, : length[i]].astype(np.float64) for k, v in arrays.items()}
+                m, path, span = metrics.trial_metrics(sig, success[i], dt, head0[i], rot[i], target[i], human_paths)
+                ft, fm, fp = _force_trace(sig, span, dt)
+                trials.append(Trial(b0 + i, (float(batch[i, 0]), float(batch[i, 1])), m, path, ft, fm, fp))
+            pbar.update(nb)
+    return trials
+
+
+def mean_ci(values: Sequence[float], confidence: float = 0.95) -> dict[str, float]:
+    """Mean and half-width of the Student-t confidence interval over the finite values."""
+    x = np.asarray(values, dtype=np.float64)
+    x = x[np.isfinite(x)]
+    n = int(x.size)
+    if n == 0:
+        return {"mean": float("nan"), "ci95": float("nan"), "n": 0}
+    if n == 1:
+        return {"mean": float(x[0]), "ci95": float("nan"), "n": 1}
+    half = float(stats.t.ppf(0.5 + confidence / 2, n - 1) * x.std(ddof=1) / math.sqrt(n))
+    return {"mean": float(x.mean()), "ci95": half, "n": n}
+
+
+def summarize(trials: Sequence[Trial]) -> dict[str, dict[str, float]]:
+    """``metric -> {mean, ci95, n}`` over the trials (NaN-valued trials left out of that metric)."""
+    return {key: mean_ci([float(getattr(t.metrics, key)) for t in trials]) for key, *_ in METRIC_ROWS}
+
+
+def _fmt(v: float) -> str:
+    if not math.isfinite(v):
+        return "-"
+    a = abs(v)
+    return f"{v:.3g}" if a < 1000 else f"{v:.0f}"
+
+
+def format_table(summaries: dict[str, dict[str, dict[str, float]]]) -> str:
+    """Plain-text table: one row per metric, one column ``mean +- ci95`` per method."""
+    methods = list(summaries)
+    rows = [["metric", "unit", *methods]]
+    for key, label, unit, scale in METRIC_ROWS:
+        cells = []
+        for m in methods:
+            s = summaries[m][key]
+            ci = f" ± {_fmt(s['ci95'] * scale)}" if math.isfinite(s["ci95"]) else ""
+            cells.append(f"{_fmt(s['mean'] * scale)}{ci}" + (f" (n={s['n']})" if key in ("vertical_ratio", "frechet", "time_to_knock") else ""))
+        rows.append([label, unit, *cells])
+    widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
+    lines = ["  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip() for r in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def env_summary(env_cfg) -> dict[str, Any]:
+    """The evaluation environment's settings that matter for reading the numbers."""
+    keys = ("num_envs", "episode_steps", "control_dt", "timestep", "speed_limits", "randomize", "obs_noise")
+    return {k: getattr(env_cfg, k) for k in keys if hasattr(env_cfg, k)}
+
+
+def result_dict(
+    method: str, source: str, seed: int, env_cfg, trials: Sequence[Trial], human_paths: Sequence[np.ndarray] = ()
+) -> dict[str, Any]:
+    """The JSON document of one evaluation (what ``hmamp report --eval`` reads)."""
+    return {
+        "format": "hmamp-eval",
+        "version": 1,
+        "method": method,
+        "source": source,
+        "seed": seed,
+        "trials": len(trials),
+        "env": env_summary(env_cfg),
+        "units": {key: unit for key, _, unit, _ in METRIC_ROWS},
+        "summary": summarize(trials),
+        "per_trial": [{"trial": t.index, "nail_x": t.nail_xy[0], "nail_y": t.nail_xy[1], **_clean(t.metrics.as_dict())} for t in trials],
+        "traces": [t.trace() for t in trials],
+        "human_paths": [np.round(np.asarray(h), 5).tolist() for h in human_paths],
+    }
+
+
+def _clean(d: dict[str, Any]) -> dict[str, Any]:
+    """JSON has no NaN: undefined metrics become null."""
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
+
+
+def csv_text(trials: Sequence[Trial]) -> str:
+    """Per-trial CSV (SI units; empty cell where a metric is undefined)."""
+    buf = io.StringIO()
+    names = [f.name for f in dataclasses.fields(metrics.TrialMetrics)]
+    w = csv.writer(buf)
+    w.writerow(["trial", "nail_x", "nail_y", *names])
+    for t in trials:
+        d = t.metrics.as_dict()
+        w.writerow([t.index, f"{t.nail_xy[0]:.5f}", f"{t.nail_xy[1]:.5f}", *("" if isinstance(d[k], float) and not math.isfinite(d[k]) else d[k] for k in names)])
+    return buf.getvalue()

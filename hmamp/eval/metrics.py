@@ -1,0 +1,177 @@
+"""Per-trial metrics of one strike, from the simulation's own per-control-step signals.
+
+Every function takes the arrays of ONE trial, step-major (``T`` control steps), in SI units:
+``impulse (T, 3)`` N*s of nail contact force integrated over each step's physics substeps,
+``peak_force (T,)`` N, ``energy (T,)`` J of ``sum_i |tau_i * omega_i| dt`` over each step's
+substeps, ``torque (T, 7)`` N*m, ``head_pos (T, 3)`` m, ``nail_depth (T,)`` m.
+
+The *knock* is the first contact episode: the run of consecutive steps whose peak head-nail
+force exceeds ``contact_threshold``, starting at the first such step.  A trial without contact
+has knock impulse 0 and efficiency 0; the metrics that only exist with a knock (vertical force
+ratio, time to knock, Frechet distance to the knock) are NaN there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Sequence
+
+import numpy as np
+
+from hmamp.eval.frechet import frechet_distance
+
+CONTACT_THRESHOLD = 1.0  # N: a peak force above this in a step counts as contact
+BACKSWING_RISE = 0.15  # m: the head rising this far above its start height is a backswing
+
+
+def contact_span(peak_force: np.ndarray, threshold: float = CONTACT_THRESHOLD) -> tuple[int, int] | None:
+    """Steps ``[start, stop)`` of the first contact episode, or None if the head never touched.
+
+    ``start`` is the first step with ``peak_force > threshold``; the episode runs while the
+    following steps stay in contact.
+    """
+    touching = np.asarray(peak_force, dtype=np.float64) > threshold
+    if not touching.any():
+        return None
+    start = int(np.argmax(touching))
+    after = np.flatnonzero(~touching[start:])
+    stop = start + int(after[0]) if after.size else touching.size
+    return start, stop
+
+
+def knock_impulse(impulse: np.ndarray, span: tuple[int, int] | None) -> float:
+    """Knock impulse ``I = || integral F_nail dt ||`` over the first contact episode, N*s.
+
+    ``I = || sum_{t in span} impulse_t ||`` (each ``impulse_t`` is already ``integral F dt`` over
+    step t's substeps). 0 without contact.
+    """
+    if span is None:
+        return 0.0
+    return float(np.linalg.norm(np.asarray(impulse, dtype=np.float64)[span[0] : span[1]].sum(axis=0)))
+
+
+def vertical_force_ratio(impulse: np.ndarray, span: tuple[int, int] | None) -> float:
+    """Vertical force ratio ``integral |F_z| dt / integral ||F|| dt`` over the contact, in [0, 1].
+
+    Per step, ``integral |F_z| dt ~ |impulse_z|`` and ``integral ||F|| dt ~ ||impulse||`` (exact
+    when the force keeps its direction within a step, which it does during a 2-6 ms impact).
+    NaN without contact.
+    """
+    if span is None:
+        return float("nan")
+    imp = np.asarray(impulse, dtype=np.float64)[span[0] : span[1]]
+    total = float(np.linalg.norm(imp, axis=1).sum())
+    return float(np.abs(imp[:, 2]).sum() / total) if total > 0 else float("nan")
+
+
+def joint_work(torque: np.ndarray, qvel: np.ndarray, dt: float) -> float:
+    """Arm energy from sampled torques and joint speeds: ``E = sum_t sum_i |tau_i omega_i| dt``, J.
+
+    The rectangle rule on ``(T, n_joints)`` samples ``dt`` seconds apart.
+    """
+    power = np.abs(np.asarray(torque, dtype=np.float64) * np.asarray(qvel, dtype=np.float64))
+    return float(power.sum() * dt)
+
+
+def arm_energy(energy: np.ndarray, span: tuple[int, int] | None) -> float:
+    """Arm energy ``E = sum_i integral |tau_i omega_i| dt`` from the start to the knock, J.
+
+    ``E = sum_{t <= knock step} energy_t`` (``energy_t`` integrates over step t's substeps);
+    the whole trial when there is no knock.
+    """
+    e = np.asarray(energy, dtype=np.float64)
+    stop = e.size if span is None else span[0] + 1
+    return float(e[:stop].sum())
+
+
+def efficiency(impulse_ns: float, energy_j: float) -> float:
+    """Energy efficiency ``eta = I / E``, s/m (N*s / J); 0 when no energy was spent."""
+    return float(impulse_ns / energy_j) if energy_j > 0 else 0.0
+
+
+def head_path_to_knock(
+    head_start: np.ndarray,
+    head_pos: np.ndarray,
+    span: tuple[int, int] | None,
+    rotation: np.ndarray,
+    target: np.ndarray,
+) -> np.ndarray:
+    """Hammer-head path from the start to the knock in the strike-plane frame, ``(K, 3)`` m.
+
+    ``p_k = R (x_k - x_c)``: ``R`` the strike-plane rotation (target on +x), ``x_c`` the nail head.
+    The path is the start position then the head after every step up to and including the knock
+    step (the whole trial without a knock).
+    """
+    stop = len(head_pos) if span is None else span[0] + 1
+    path = np.concatenate([np.asarray(head_start, np.float64)[None], np.asarray(head_pos, np.float64)[:stop]])
+    return (path - np.asarray(target, np.float64)) @ np.asarray(rotation, np.float64).T
+
+
+def mean_frechet(path: np.ndarray, human_paths: Sequence[np.ndarray]) -> float:
+    """Mean over the human clips of the discrete Frechet distance to ``path``, m.
+
+    ``F = (1/C) sum_c d_F(path, human_c)``; both in the strike-plane frame relative to the
+    struck point. NaN without human paths.
+    """
+    if not human_paths:
+        return float("nan")
+    return float(np.mean([frechet_distance(path, h) for h in human_paths]))
+
+
+@dataclass
+class TrialMetrics:
+    """The metrics of one trial (SI units; NaN where the trial has no knock)."""
+
+    success: bool  # the environment reported a knock
+    knock_impulse: float  # N*s
+    arm_energy: float  # J, start to knock
+    efficiency: float  # s/m
+    vertical_ratio: float  # 1
+    frechet: float  # m, mean over human clips
+    time_to_knock: float  # s
+    nail_depth: float  # m, deepest the nail was driven in the trial
+    peak_torque: float  # N*m, largest |tau_i| in the trial
+    backswing: bool  # head rose >= BACKSWING_RISE above its start height before the knock
+    head_rise: float  # m, highest head height above its start before the knock
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def trial_metrics(
+    signals: dict[str, np.ndarray],
+    success: bool,
+    control_dt: float,
+    head_start: np.ndarray,
+    rotation: np.ndarray,
+    target: np.ndarray,
+    human_paths: Sequence[np.ndarray] = (),
+    contact_threshold: float = CONTACT_THRESHOLD,
+) -> tuple[TrialMetrics, np.ndarray, tuple[int, int] | None]:
+    """All metrics of one trial; also returns the strike-plane head path and the contact span.
+
+    ``signals`` holds the per-step arrays named in the module docstring; ``head_start (3,)`` is
+    the head position before the first step; ``rotation (3, 3)`` the strike-plane rotation;
+    ``target (3,)`` the nail head; ``control_dt`` s.
+    """
+    span = contact_span(signals["peak_force"], contact_threshold)
+    imp = knock_impulse(signals["impulse"], span)
+    energy = arm_energy(signals["energy"], span)
+    path = head_path_to_knock(head_start, signals["head_pos"], span, rotation, target)
+    stop = len(signals["head_pos"]) if span is None else span[0] + 1
+    rise = float(np.max(np.asarray(signals["head_pos"])[:stop, 2]) - float(head_start[2])) if stop else 0.0
+    depth = np.asarray(signals["nail_depth"], dtype=np.float64)
+    m = TrialMetrics(
+        success=bool(success),
+        knock_impulse=imp,
+        arm_energy=energy,
+        efficiency=efficiency(imp, energy),
+        vertical_ratio=vertical_force_ratio(signals["impulse"], span),
+        frechet=mean_frechet(path, human_paths) if span is not None else float("nan"),
+        time_to_knock=(span[0] + 1) * control_dt if span is not None else float("nan"),
+        nail_depth=float(depth.max()) if depth.size else 0.0,
+        peak_torque=float(np.abs(np.asarray(signals["torque"])).max()) if len(signals["torque"]) else 0.0,
+        backswing=rise >= BACKSWING_RISE,
+        head_rise=max(rise, 0.0),
+    )
+    return m, path, span

@@ -1,0 +1,381 @@
+"""``hmamp report``: the comparison table beside the authors' Table I, four figures, videos.
+
+Everything is written into a temporary folder beside ``out`` and renamed into place at the end,
+so an interrupted report leaves the previous one (or none), never half of one.
+
+Figures (PNG, matplotlib Agg):
+  (a) ``training_rewards.png``  reach (distance) reward and knock-force reward per iteration
+  (b) ``discriminator.png``     discriminator loss and gradient penalty per iteration
+  (c) ``head_paths.png``        hammer-head paths of each method and the human clips, strike plane x-z
+  (d) ``nail_force.png``        nail force over time around the knock
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import json
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from hmamp.errors import UserError
+from hmamp.fileio import ensure_writable_dir
+
+# SPEC section 8: the authors' Table I, in their units (only ratios carry over).
+AUTHORS_TABLE = {
+    "knock_impulse": {"hmamp": 4238.0, "dppcp": 2351.0, "rl-noamp": 2507.0},
+    "efficiency": {"hmamp": 1.56, "dppcp": 1.34, "rl-noamp": 1.26},
+    "vertical_ratio": {"hmamp": 0.99, "dppcp": 0.99, "rl-noamp": 0.91},
+    "frechet": {"hmamp": 0.29, "dppcp": 0.88, "rl-noamp": 1.36},
+}
+TABLE_ROWS = (
+    ("knock_impulse", "knock impulse", "N·s"),
+    ("efficiency", "energy efficiency", "s/m"),
+    ("vertical_ratio", "vertical force ratio", ""),
+    ("frechet", "Fréchet distance", "m"),
+)
+METHOD_ORDER = ("hmamp", "dppcp", "rl-noamp")
+METHOD_LABEL = {"hmamp": "HMAMP", "dppcp": "DPPCP", "rl-noamp": "RL-noAMP"}
+METHOD_COLOR = {"hmamp": "tab:blue", "dppcp": "tab:orange", "rl-noamp": "tab:green"}
+
+# metrics.csv columns of the trainer, matched by name fragments (first match wins).
+CURVE_COLUMNS = {
+    "iteration": ("iteration", "iter", "step"),
+    "reach": ("reward/reach", "reach", "distance", "r_d", "dist"),
+    "force": ("reward/force", "knock_force", "force", "r_f", "knock"),
+    "disc_loss": ("disc/loss", "disc_loss", "discriminator_loss", "amp_loss", "d_loss"),
+    "grad_pen": ("grad_pen", "gradient_penalty", "disc/gp", "gp"),
+}
+
+
+def load_eval(path: str | Path) -> dict[str, Any]:
+    """Read one ``hmamp evaluate --json`` file (data only; a bad file is a UserError)."""
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text())
+    except FileNotFoundError:
+        raise UserError("evaluation file not found", str(p)) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise UserError(f"cannot read evaluation file: {e}", str(p)) from None
+    if not isinstance(doc, dict) or doc.get("format") != "hmamp-eval" or "summary" not in doc:
+        raise UserError("not an hmamp evaluation file (write one with hmamp evaluate --json)", str(p))
+    return doc
+
+
+def read_metrics_csv(run_dir: str | Path) -> dict[str, np.ndarray] | None:
+    """The trainer's ``metrics.csv`` of a run as named float columns; None when there is none."""
+    p = Path(run_dir) / "metrics.csv"
+    if not p.is_file():
+        return None
+    with open(p, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return None
+    cols: dict[str, np.ndarray] = {}
+    for name in rows[0]:
+        vals = []
+        for r in rows:
+            try:
+                vals.append(float(r.get(name) or "nan"))
+            except ValueError:
+                vals.append(float("nan"))
+        cols[name] = np.asarray(vals)
+    return cols
+
+
+def find_column(cols: dict[str, np.ndarray], role: str) -> str | None:
+    names = list(cols)
+    for frag in CURVE_COLUMNS[role]:
+        for n in names:
+            if n.lower() == frag:
+                return n
+    for frag in CURVE_COLUMNS[role]:
+        for n in names:
+            if frag in n.lower():
+                return n
+    return None
+
+
+def _ordered(evals: Sequence[dict]) -> list[dict]:
+    rank = {m: i for i, m in enumerate(METHOD_ORDER)}
+    return sorted(evals, key=lambda e: rank.get(e["method"], len(rank)))
+
+
+def _num(v: Any) -> float:
+    return float(v) if isinstance(v, (int, float)) and v is not None else float("nan")
+
+
+def _fmt(v: float, digits: int = 3) -> str:
+    if not math.isfinite(v):
+        return "–"
+    return f"{v:.{digits}g}" if abs(v) < 1000 else f"{v:.0f}"
+
+
+def table_i(evals: Sequence[dict]) -> list[list[str]]:
+    """Table I's layout, each method's column ours beside the paper's: ``value (x ratio to DPPCP)``."""
+    by = {e["method"]: e for e in evals}
+    methods = [m for m in METHOD_ORDER if m in by or m in AUTHORS_TABLE["frechet"]]
+    header = ["metric"]
+    for m in methods:
+        header += [f"{METHOD_LABEL[m]} ours", f"{METHOD_LABEL[m]} paper"]
+    rows = [header]
+    for key, label, unit in TABLE_ROWS:
+        row = [f"{label} ({unit})" if unit else label]
+        base = _num(by["dppcp"]["summary"][key]["mean"]) if "dppcp" in by else float("nan")
+        paper = AUTHORS_TABLE[key]
+        for m in methods:
+            if m in by:
+                s = by[m]["summary"][key]
+                mean, ci = _num(s["mean"]), _num(s["ci95"])
+                cell = _fmt(mean) + (f" ± {_fmt(ci, 2)}" if math.isfinite(ci) else "")
+                if math.isfinite(base) and base != 0 and math.isfinite(mean):
+                    cell += f" (×{mean / base:.2f})"
+            else:
+                cell = "not evaluated"
+            row += [cell, f"{_fmt(paper[m])} (×{paper[m] / paper['dppcp']:.2f})"]
+        rows.append(row)
+    return rows
+
+
+def full_table(evals: Sequence[dict]) -> list[list[str]]:
+    """Every metric of every method, mean ± 95 % CI (display units)."""
+    from hmamp.eval.evaluate import METRIC_ROWS
+
+    rows = [["metric", "unit"] + [METHOD_LABEL.get(e["method"], e["method"]) for e in evals]]
+    for key, label, unit, scale in METRIC_ROWS:
+        row = [label, unit]
+        for e in evals:
+            s = e["summary"].get(key, {"mean": None, "ci95": None, "n": 0})
+            mean, ci = _num(s["mean"]) * scale, _num(s["ci95"]) * scale
+            row.append(_fmt(mean) + (f" ± {_fmt(ci, 2)}" if math.isfinite(ci) else "") + f" (n={s['n']})")
+        rows.append(row)
+    return rows
+
+
+def markdown_table(rows: list[list[str]]) -> str:
+    out = ["| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])]
+    out += ["| " + " | ".join(r) + " |" for r in rows[1:]]
+    return "\n".join(out)
+
+
+def html_table(rows: list[list[str]]) -> str:
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in rows[0])
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows[1:])
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+# ---------------------------------------------------------------------------------------- figures
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _no_data(ax, text: str) -> None:
+    ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, color="0.4")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def fig_curves(runs: Sequence[str | Path], roles: tuple[str, str], titles: tuple[str, str], path: Path) -> None:
+    """Two panels of training curves (``roles`` of CURVE_COLUMNS) over the runs' iterations."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    logs = [(Path(r).name, read_metrics_csv(r)) for r in runs]
+    for ax, role, title in zip(axes, roles, titles):
+        drawn = False
+        for name, cols in logs:
+            if cols is None:
+                continue
+            col = find_column(cols, role)
+            if col is None:
+                continue
+            it_col = find_column(cols, "iteration")
+            x = cols[it_col] if it_col else np.arange(len(cols[col]))
+            ax.plot(x, cols[col], label=f"{name} ({col})")
+            drawn = True
+        ax.set_title(title)
+        if drawn:
+            ax.set_xlabel("iteration")
+            ax.legend(fontsize=7)
+            ax.grid(alpha=0.3)
+        else:
+            _no_data(ax, "no training log" if not any(c is not None for _, c in logs) else f"no {role} column in metrics.csv")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig_head_paths(evals: Sequence[dict], path: Path, max_paths: int = 10) -> None:
+    """(c) Head paths in the strike plane (x forward toward the nail, z up), nail head at (0, 0)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    humans = next((e.get("human_paths") for e in evals if e.get("human_paths")), None) or []
+    for i, h in enumerate(humans):
+        h = np.asarray(h)
+        ax.plot(h[:, 0], h[:, 2], color="k", lw=2, alpha=0.6, label="human clips" if i == 0 else None)
+    for e in evals:
+        color = METHOD_COLOR.get(e["method"], None)
+        for i, tr in enumerate(e.get("traces", [])[:max_paths]):
+            p = np.asarray(tr["head_path"])
+            if p.size:
+                ax.plot(p[:, 0], p[:, 2], color=color, alpha=0.5, lw=1, label=METHOD_LABEL.get(e["method"], e["method"]) if i == 0 else None)
+    ax.plot([0], [0], "kv", ms=9, label="nail head")
+    ax.set_xlabel("x in the strike plane, m (toward the nail)")
+    ax.set_ylabel("z above the nail head, m")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("hammer-head paths to the knock")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig_nail_force(evals: Sequence[dict], path: Path) -> None:
+    """(d) Nail force per control step around the knock: step-mean |F| and peak F, mean over trials."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharex=True)
+    drawn = False
+    for e in evals:
+        color = METHOD_COLOR.get(e["method"], None)
+        series: dict[float, list[tuple[float, float]]] = {}
+        for tr in e.get("traces", []):
+            for t, fm, fp in zip(tr["force_t"], tr["force_mean"], tr["force_peak"]):
+                series.setdefault(round(t, 4), []).append((float(np.linalg.norm(fm)), float(fp)))
+        if not series:
+            continue
+        ts = np.array(sorted(series))
+        mean = np.array([np.mean([v[0] for v in series[t]]) for t in ts])
+        peak = np.array([np.mean([v[1] for v in series[t]]) for t in ts])
+        label = METHOD_LABEL.get(e["method"], e["method"])
+        axes[0].step(ts, mean, where="post", color=color, label=label)
+        axes[1].step(ts, peak, where="post", color=color, label=label)
+        drawn = True
+    axes[0].set_title("step-mean nail force |∫F dt| / dt")
+    axes[1].set_title("peak nail force within the step")
+    for ax in axes:
+        ax.set_xlabel("time from the knock step, s")
+        ax.set_ylabel("N")
+        ax.grid(alpha=0.3)
+        if drawn:
+            ax.legend(fontsize=8)
+        else:
+            _no_data(ax, "no evaluation traces")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# ----------------------------------------------------------------------------------------- report
+
+
+def _page(evals: Sequence[dict], runs: Sequence[str | Path], videos: dict[str, str], notes: list[str]) -> tuple[str, str]:
+    t1 = table_i(evals)
+    full = full_table(evals)
+    settings = [
+        f"* {METHOD_LABEL.get(e['method'], e['method'])}: {e['trials']} trials, seed {e['seed']}, source `{e['source']}`, env {json.dumps(e.get('env', {}))}"
+        for e in evals
+    ]
+    figs = [
+        ("(a) training curves: reach (distance) reward and knock-force reward", "training_rewards.png"),
+        ("(b) discriminator loss and gradient penalty", "discriminator.png"),
+        ("(c) hammer-head paths against the human clips, strike plane", "head_paths.png"),
+        ("(d) nail force over time at the knock", "nail_force.png"),
+    ]
+    md = ["# HMAMP evaluation report", ""]
+    md += ["## Table I, ours beside the authors'", "",
+           "Units differ from the paper's (theirs are not SI): compare the ratios to DPPCP (×) in brackets.", "",
+           markdown_table(t1), "", "## Every metric (mean ± 95 % CI over trials)", "", markdown_table(full), ""]
+    md += ["Trials:", "", *settings, ""]
+    if runs:
+        md += ["Training runs: " + ", ".join(f"`{r}`" for r in runs), ""]
+    md += [n for n in notes] + ([""] if notes else [])
+    md += ["## Figures", ""]
+    for title, f in figs:
+        md += [f"### {title}", "", f"![{title}]({f})", ""]
+    if videos:
+        md += ["## Videos", ""] + [f"* [{METHOD_LABEL.get(m, m)}]({v})" for m, v in videos.items()] + [""]
+
+    h = ["<!doctype html><html><head><meta charset='utf-8'><title>HMAMP evaluation report</title>",
+         "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
+         "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}"
+         "td:first-child,th:first-child{text-align:left}img{max-width:100%}video{max-width:48%;margin:4px}</style></head><body>",
+         "<h1>HMAMP evaluation report</h1><h2>Table I, ours beside the authors'</h2>",
+         "<p>Units differ from the paper's (theirs are not SI): compare the ratios to DPPCP (×) in brackets.</p>", html_table(t1),
+         "<h2>Every metric (mean ± 95 % CI over trials)</h2>", html_table(full), "<ul>"]
+    h += [f"<li>{html.escape(s[2:])}</li>" for s in settings] + ["</ul>"]
+    h += [f"<p>{html.escape(n)}</p>" for n in notes]
+    h += ["<h2>Figures</h2>"] + [f"<h3>{html.escape(t)}</h3><img src='{f}' alt='{html.escape(t)}'>" for t, f in figs]
+    if videos:
+        h += ["<h2>Videos</h2>"] + [
+            f"<figure style='display:inline-block'><video src='{v}' controls loop muted></video><figcaption>{html.escape(METHOD_LABEL.get(m, m))}</figcaption></figure>"
+            for m, v in videos.items()
+        ]
+    h += ["</body></html>"]
+    return "\n".join(md) + "\n", "\n".join(h) + "\n"
+
+
+def write_report(
+    runs: Sequence[str | Path],
+    out: str | Path,
+    eval_files: Sequence[str | Path] = (),
+    evals: Sequence[dict] | None = None,
+    videos: bool = True,
+    notes: Sequence[str] = (),
+) -> Path:
+    """Write ``out/index.md``, ``out/index.html``, the PNGs and (``videos``) one MP4 per method."""
+    for r in runs:
+        if not Path(r).is_dir():
+            raise UserError("run folder not found", str(r))
+    docs = _ordered(list(evals or []) + [load_eval(p) for p in eval_files])
+    if not docs:
+        raise UserError("nothing to report: give evaluation files", "--eval")
+    out = Path(out)
+    if out.exists() and not (out.is_dir() and (not any(out.iterdir()) or (out / "index.md").is_file())):
+        raise UserError("exists and is not a previous report; choose another folder", str(out))
+    parent = ensure_writable_dir(out.resolve().parent)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    try:
+        fig_curves(runs, ("reach", "force"), ("reach (distance) reward", "knock-force reward"), tmp / "training_rewards.png")
+        fig_curves(runs, ("disc_loss", "grad_pen"), ("discriminator loss", "gradient penalty"), tmp / "discriminator.png")
+        fig_head_paths(docs, tmp / "head_paths.png")
+        fig_nail_force(docs, tmp / "nail_force.png")
+        made: dict[str, str] = {}
+        page_notes = list(notes)
+        if videos:
+            for e in docs:
+                name = f"{e['method']}.mp4"
+                why = strike_video(e, tmp / name)
+                if why is None:
+                    made[e["method"]] = name
+                else:
+                    page_notes.append(f"No video for {METHOD_LABEL.get(e['method'], e['method'])}: {why}.")
+        for e in docs:
+            (tmp / f"eval_{e['method']}.json").write_text(json.dumps(e) + "\n")
+        md, page = _page(docs, runs, made, page_notes)
+        (tmp / "index.md").write_text(md)
+        (tmp / "index.html").write_text(page)
+        os.chmod(tmp, 0o755)
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=parent))
+            os.replace(out, old / out.name)
+            os.replace(tmp, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return out

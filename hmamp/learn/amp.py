@@ -1,0 +1,242 @@
+"""Adversarial Motion Prior: discriminator, its least-squares loss, the style reward, a replay buffer.
+
+The discriminator scores a window of ``H + 1`` consecutive 50 Hz AMP feature frames (``s`` = the
+first ``H`` frames, ``s'`` = the last ``H``), flattened to one vector. Reference windows come from
+:class:`hmamp.motion.dataset.MotionDataset`, policy windows from a replay buffer of recent rollouts.
+
+Loss (LSGAN with a gradient penalty on the reference inputs)::
+
+    E_ref[(D - 1)^2] + E_pol[(D + 1)^2] + (w_gp / 2) * E_ref[||grad_x D||^2]
+
+Style reward: ``r_s = max(0, 1 - gamma_d * (D - 1)^2)`` with ``gamma_d = 0.25``, in [0, 1].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import torch
+import torch.nn as nn
+from rsl_rl.modules import MLP, EmpiricalNormalization
+
+
+def style_reward(d: torch.Tensor, gamma_d: float = 0.25) -> torch.Tensor:
+    """Style reward ``max(0, 1 - gamma_d (D - 1)^2)`` from discriminator outputs ``d`` (any shape)."""
+    return torch.clamp(1.0 - gamma_d * (d - 1.0).square(), min=0.0)
+
+
+class Discriminator(nn.Module):
+    """MLP ``D(window)`` with a running input normaliser shared by reference and policy samples.
+
+    Args:
+        input_dim: length of a flattened window, ``(H + 1) * FEATURE_DIM``.
+        hidden_dims: hidden layer sizes (the paper: [1024, 512]).
+        activation: hidden activation (rsl_rl name, e.g. ``"elu"``).
+        normalize: whether to normalise the inputs with running mean/std.
+    """
+
+    def __init__(
+        self,
+        input_dim: int,
+        hidden_dims: tuple[int, ...] | list[int] = (1024, 512),
+        activation: str = "elu",
+        normalize: bool = True,
+    ) -> None:
+        super().__init__()
+        self.input_dim = input_dim
+        self.normalize = normalize
+        self.normalizer = EmpiricalNormalization(input_dim)
+        hidden = list(hidden_dims)
+        self.trunk = MLP(input_dim, hidden[-1], hidden[:-1], activation, last_activation=activation)
+        self.head = nn.Linear(hidden[-1], 1)
+
+    def normalized(self, x: torch.Tensor) -> torch.Tensor:
+        """Inputs as the network sees them (normalised when enabled)."""
+        return self.normalizer(x) if self.normalize else x
+
+    def score(self, x_normalized: torch.Tensor) -> torch.Tensor:
+        """``D`` of already-normalised inputs, shape ``(N,)``."""
+        return self.head(self.trunk(x_normalized)).squeeze(-1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``D`` of raw flattened windows ``x`` (N, input_dim), shape ``(N,)``."""
+        return self.score(self.normalized(x))
+
+    def update_normalization(self, *batches: torch.Tensor) -> None:
+        if self.normalize:
+            for b in batches:
+                self.normalizer.update(b)
+
+    def param_groups(self, weight_decay_trunk: float, weight_decay_head: float) -> list[dict]:
+        """Optimizer parameter groups: separate weight decay on the trunk and on the output layer."""
+        return [
+            {"params": list(self.trunk.parameters()), "weight_decay": weight_decay_trunk},
+            {"params": list(self.head.parameters()), "weight_decay": weight_decay_head},
+        ]
+
+
+@dataclass
+class DiscLoss:
+    """Terms of one discriminator loss evaluation (``total`` carries the graph, the rest are detached)."""
+
+    total: torch.Tensor
+    ref: torch.Tensor  # E_ref[(D - 1)^2]
+    policy: torch.Tensor  # E_pol[(D + 1)^2]
+    grad_penalty: torch.Tensor  # E_ref[||grad_x D||^2] (before the w_gp / 2 factor)
+    d_ref: torch.Tensor  # mean D on reference samples
+    d_policy: torch.Tensor  # mean D on policy samples
+
+
+def disc_loss(disc: Discriminator, ref: torch.Tensor, policy: torch.Tensor, w_gp: float) -> DiscLoss:
+    """Least-squares GAN loss with the gradient penalty on (normalised) reference inputs.
+
+    The penalty is taken with respect to the normalised input, i.e. the input of the MLP, so that
+    its scale does not depend on the units of the features.
+    """
+    x_ref = disc.normalized(ref).detach().requires_grad_(True)
+    d_ref = disc.score(x_ref)
+    d_pol = disc(policy)
+    loss_ref = (d_ref - 1.0).square().mean()
+    loss_pol = (d_pol + 1.0).square().mean()
+    if w_gp > 0.0:
+        (grad,) = torch.autograd.grad(d_ref.sum(), x_ref, create_graph=True)
+        gp = grad.square().sum(dim=-1).mean()
+    else:
+        gp = torch.zeros((), device=ref.device)
+    total = loss_ref + loss_pol + 0.5 * w_gp * gp
+    return DiscLoss(total, loss_ref.detach(), loss_pol.detach(), gp.detach(), d_ref.detach().mean(), d_pol.detach().mean())
+
+
+class PolicyReplayBuffer:
+    """Ring buffer of the most recent policy windows (flattened), sampled uniformly.
+
+    Args:
+        capacity: number of windows kept.
+        dim: length of one flattened window.
+    """
+
+    def __init__(self, capacity: int, dim: int, device: str = "cpu") -> None:
+        if capacity < 1:
+            raise ValueError("replay buffer capacity must be >= 1")
+        self.data = torch.zeros(capacity, dim, device=device)
+        self.capacity = capacity
+        self.size = 0
+        self.cursor = 0
+
+    def insert(self, x: torch.Tensor) -> None:
+        """Append windows ``x`` (n, dim); the oldest are overwritten once full."""
+        x = x.reshape(-1, self.data.shape[1])
+        n = x.shape[0]
+        if n >= self.capacity:
+            self.data.copy_(x[-self.capacity :])
+            self.cursor, self.size = 0, self.capacity
+            return
+        end = self.cursor + n
+        if end <= self.capacity:
+            self.data[self.cursor : end] = x
+        else:
+            first = self.capacity - self.cursor
+            self.data[self.cursor :] = x[:first]
+            self.data[: n - first] = x[first:]
+        self.cursor = end % self.capacity
+        self.size = min(self.size + n, self.capacity)
+
+    def sample(self, n: int) -> torch.Tensor:
+        """``n`` windows drawn uniformly (with replacement) from what is stored."""
+        if self.size == 0:
+            raise RuntimeError("replay buffer is empty")
+        idx = torch.randint(0, self.size, (n,), device=self.data.device)
+        return self.data[idx]
+
+
+class AMP:
+    """The discriminator side of AMP: style rewards for rollouts and discriminator updates.
+
+    Args:
+        window_frames: ``H + 1``, frames per window.
+        feature_dim: features per frame (``FEATURE_DIM``).
+        sample_reference: callable ``n -> (n, H + 1, feature_dim)`` tensor of reference windows
+            (``MotionDataset.sample``).
+        hidden_dims, activation, normalize: see :class:`Discriminator`.
+        learning_rate: Adam learning rate.
+        weight_decay_trunk, weight_decay_head: L2 weight decay of the trunk / output layer.
+        grad_penalty: ``w_gp``.
+        num_updates: discriminator gradient steps per iteration.
+        batch_size: reference and policy windows per gradient step (each).
+        replay_size: policy windows kept in the replay buffer.
+        gamma_d: the style reward's ``gamma_d``.
+    """
+
+    def __init__(
+        self,
+        window_frames: int,
+        feature_dim: int,
+        sample_reference: Callable[[int], torch.Tensor],
+        hidden_dims: tuple[int, ...] | list[int] = (1024, 512),
+        activation: str = "elu",
+        normalize: bool = True,
+        learning_rate: float = 1e-4,
+        weight_decay_trunk: float = 1e-4,
+        weight_decay_head: float = 1e-2,
+        grad_penalty: float = 1.0,
+        num_updates: int = 2,
+        batch_size: int = 512,
+        replay_size: int = 100_000,
+        gamma_d: float = 0.25,
+        device: str = "cpu",
+    ) -> None:
+        self.input_dim = window_frames * feature_dim
+        self.sample_reference = sample_reference
+        self.disc = Discriminator(self.input_dim, hidden_dims, activation, normalize).to(device)
+        # Start the normaliser on reference data so the very first style rewards are meaningful.
+        self.disc.update_normalization(sample_reference(4096).reshape(4096, -1).to(device, torch.float32))
+        self.optimizer = torch.optim.Adam(self.disc.param_groups(weight_decay_trunk, weight_decay_head), lr=learning_rate)
+        self.replay = PolicyReplayBuffer(replay_size, self.input_dim, device)
+        self.grad_penalty = grad_penalty
+        self.num_updates = num_updates
+        self.batch_size = batch_size
+        self.gamma_d = gamma_d
+        self.device = device
+
+    @torch.no_grad()
+    def style_reward(self, windows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(r_s, D)`` for windows (N, H + 1, F) or (N, input_dim), with the current discriminator."""
+        d = self.disc(windows.reshape(windows.shape[0], -1).to(self.device))
+        return style_reward(d, self.gamma_d), d
+
+    def record(self, windows: torch.Tensor) -> None:
+        """Store policy windows for later discriminator updates."""
+        self.replay.insert(windows.reshape(windows.shape[0], -1).to(self.device))
+
+    def update(self) -> dict[str, float]:
+        """``num_updates`` gradient steps on reference vs replayed policy windows; mean loss terms."""
+        sums = {"disc_loss": 0.0, "disc_loss_ref": 0.0, "disc_loss_policy": 0.0, "grad_penalty": 0.0, "D_ref": 0.0, "D_policy": 0.0}
+        if self.replay.size == 0 or self.num_updates == 0:
+            return {}
+        self.disc.train()
+        for _ in range(self.num_updates):
+            ref = self.sample_reference(self.batch_size).reshape(self.batch_size, -1).to(self.device, torch.float32)
+            pol = self.replay.sample(self.batch_size)
+            terms = disc_loss(self.disc, ref, pol, self.grad_penalty)
+            self.optimizer.zero_grad()
+            terms.total.backward()
+            self.optimizer.step()
+            self.disc.update_normalization(ref, pol)
+            for key, value in (
+                ("disc_loss", terms.total.detach()),
+                ("disc_loss_ref", terms.ref),
+                ("disc_loss_policy", terms.policy),
+                ("grad_penalty", terms.grad_penalty),
+                ("D_ref", terms.d_ref),
+                ("D_policy", terms.d_policy),
+            ):
+                sums[key] += float(value)
+        return {k: v / self.num_updates for k, v in sums.items()}
+
+    def state_dict(self) -> dict:
+        return {"disc": self.disc.state_dict(), "optimizer": self.optimizer.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.disc.load_state_dict(state["disc"])
+        self.optimizer.load_state_dict(state["optimizer"])

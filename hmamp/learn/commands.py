@@ -1,0 +1,71 @@
+"""``hmamp train``: AMP + PPO training from a preset, with overrides, resumable."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+from hmamp import config as config_io
+from hmamp.errors import UserError
+
+EPILOG = """examples:
+  hmamp train --preset quick --out runs/smoke
+  hmamp train --motions ../shared/datasets/hammer_motions --out runs/hmamp
+  hmamp train --style-weight 0 --out runs/rl_noamp        # the RL-noAMP baseline
+  hmamp train --out runs/hmamp --resume                  # continue after a crash or kill
+  hmamp train --set amp.grad_penalty=10 --set ppo.num_mini_batches=2 --out runs/x
+"""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train a policy with AMP + PPO", epilog=EPILOG,
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description="Train a hammering policy: task reward + human-style reward (AMP), PPO.")
+    p.add_argument("--preset", default=None, choices=["quick", "cpu", "paper"],
+                   help="starting configuration (default: cpu)")
+    p.add_argument("--motions", nargs="+", metavar="PATH", help="reference clip files or folders (default: built-in clip)")
+    p.add_argument("--style-weight", type=float, metavar="B", help="beta_s of r = alpha_g r_g + beta_s r_s; 0 = RL-noAMP")
+    p.add_argument("--num-envs", type=int, metavar="N", help="parallel environments")
+    p.add_argument("--iterations", type=int, metavar="K", help="training iterations (with --resume: the new total)")
+    p.add_argument("--seed", type=int, metavar="S", help="random seed")
+    p.add_argument("--out", default="runs/train", metavar="DIR", help="run folder (default: runs/train)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any config field, e.g. amp.learning_rate=5e-5 (repeatable)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from hmamp.learn.config import preset, validate
+    from hmamp.learn.runner import resume_run, start_run
+
+    if args.resume:
+        changed = [flag for flag, value in (("--preset", args.preset), ("--motions", args.motions),
+                                            ("--style-weight", args.style_weight), ("--num-envs", args.num_envs),
+                                            ("--seed", args.seed), ("--set", args.set or None)) if value is not None]
+        if changed:
+            raise UserError(f"{changed[0]} cannot change a run being resumed (only --iterations can)", "--resume")
+        if not (Path(args.out) / "config.yaml").exists():
+            raise UserError("no run to resume here (config.yaml missing)", args.out)
+        runner = resume_run(args.out, args.iterations, progress=not args.no_progress)
+    else:
+        cfg = preset(args.preset or "cpu")
+        cfg = config_io.override(cfg, args.set)
+        if args.motions is not None:
+            cfg.motions = [str(m) for m in args.motions]
+        if args.style_weight is not None:
+            cfg.style_weight = args.style_weight
+        if args.num_envs is not None:
+            cfg.env = dataclasses.replace(cfg.env, num_envs=args.num_envs)
+        if args.iterations is not None:
+            cfg.num_iterations = args.iterations
+        if args.seed is not None:
+            cfg.seed = args.seed
+        runner = start_run(validate(cfg), args.out, progress=not args.no_progress)
+    last = runner.learn()
+    success = last.get("episode/success")
+    print(f"trained {runner.iteration} iterations, {runner.total_steps} env steps in {runner.elapsed_s:.0f} s"
+          + (f", success {success:.2f}" if success is not None else "") + f"; policy: {Path(args.out) / 'policy.pt'}")
+    return 0

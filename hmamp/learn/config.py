@@ -1,0 +1,152 @@
+"""Training configuration: typed dataclasses and the presets ``quick``, ``cpu`` and ``paper``.
+
+Every run saves its full :class:`TrainConfig` as ``config.yaml``; any field can be overridden
+from the command line with ``--set a.b=value`` (``hmamp.config.override``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from hmamp.errors import UserError
+from hmamp.sim.env import EnvConfig
+
+
+@dataclass
+class PPOConfig:
+    """PPO (rsl-rl-lib) and the actor/critic networks."""
+
+    actor_hidden_dims: tuple[int, ...] = (512, 256, 128)
+    critic_hidden_dims: tuple[int, ...] = (512, 256, 128)
+    activation: str = "elu"
+    obs_normalization: bool = True
+    init_std: float = 0.5  # initial action std (actions are scaled by 0.5 rad in the env)
+    min_std: float = 0.05  # the std floor: the learnable std is clamped to [min_std, max_std]
+    max_std: float = 2.0
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    clip_param: float = 0.2
+    gamma: float = 0.99
+    lam: float = 0.95
+    value_loss_coef: float = 1.0
+    entropy_coef: float = 0.005
+    learning_rate: float = 1e-3
+    max_grad_norm: float = 1.0
+    use_clipped_value_loss: bool = True
+    schedule: str = "adaptive"  # "adaptive" (KL-driven learning rate) or "fixed"
+    desired_kl: float = 0.01
+
+
+@dataclass
+class AMPConfig:
+    """The discriminator and its training."""
+
+    history: int = 5  # H: a window is H + 1 frames (s = first H, s' = last H)
+    hidden_dims: tuple[int, ...] = (1024, 512)
+    activation: str = "elu"
+    normalize_inputs: bool = True
+    learning_rate: float = 1e-4
+    weight_decay_trunk: float = 1e-4
+    weight_decay_head: float = 1e-2
+    grad_penalty: float = 1.0  # w_gp (the paper: 1; the authors' code: 10)
+    num_updates: int = 2  # discriminator gradient steps per iteration
+    batch_size: int = 512  # reference and policy windows per step (each)
+    replay_size: int = 100_000  # policy windows kept
+    gamma_d: float = 0.25  # style reward r_s = max(0, 1 - gamma_d (D - 1)^2)
+
+
+@dataclass
+class TrainConfig:
+    """One training run: environment, PPO, AMP and runner settings."""
+
+    env: EnvConfig = field(default_factory=lambda: EnvConfig(num_envs=128))
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    amp: AMPConfig = field(default_factory=AMPConfig)
+    num_iterations: int = 500
+    num_steps_per_env: int = 24  # rollout length per iteration, control steps
+    save_interval: int = 50  # iterations between checkpoints (and one at the end)
+    seed: int = 0
+    goal_weight: float = 0.6  # alpha_g
+    style_weight: float = 0.4  # beta_s; 0 = the RL-noAMP baseline (no discriminator at all)
+    reward_dt_scale: bool = False  # multiply the mixed reward by the control period (legged_gym)
+    motions: list[str] = field(default_factory=list)  # clip files or folders; [] = the built-in clip
+    device: str = "cpu"  # torch device of the networks: "cpu", "cuda", "auto"
+    torch_threads: int = 0  # 0 = all CPU cores
+
+
+def _quick() -> TrainConfig:
+    cfg = TrainConfig(env=EnvConfig(num_envs=16), num_iterations=5, num_steps_per_env=16, save_interval=5)
+    cfg.ppo.num_learning_epochs = 2
+    cfg.ppo.num_mini_batches = 2
+    cfg.amp.batch_size = 128
+    cfg.amp.replay_size = 10_000
+    return cfg
+
+
+def _cpu() -> TrainConfig:
+    return TrainConfig(env=EnvConfig(num_envs=128))
+
+
+def _paper() -> TrainConfig:
+    cfg = TrainConfig(env=EnvConfig(num_envs=2048), num_iterations=60_000, save_interval=500, device="auto")
+    cfg.amp.grad_penalty = 10.0
+    cfg.amp.replay_size = 1_000_000
+    cfg.amp.batch_size = 4096
+    cfg.reward_dt_scale = True
+    return cfg
+
+
+PRESETS = {"quick": _quick, "cpu": _cpu, "paper": _paper}
+
+
+def preset(name: str) -> TrainConfig:
+    """A fresh :class:`TrainConfig` of preset ``name`` (``quick``, ``cpu`` or ``paper``)."""
+    if name not in PRESETS:
+        raise UserError(f"unknown preset {name!r}, choose from {', '.join(PRESETS)}", "--preset")
+    return PRESETS[name]()
+
+
+def validate(cfg: TrainConfig) -> TrainConfig:
+    """Refuse values that would fail later, with a one-line error naming the option."""
+    checks = [
+        (cfg.env.num_envs >= 1, "env.num_envs", "must be >= 1"),
+        (cfg.num_iterations >= 1, "num_iterations", "must be >= 1"),
+        (cfg.num_steps_per_env >= 1, "num_steps_per_env", "must be >= 1"),
+        (cfg.save_interval >= 1, "save_interval", "must be >= 1"),
+        (cfg.style_weight >= 0, "style_weight", "must be >= 0"),
+        (cfg.goal_weight >= 0, "goal_weight", "must be >= 0"),
+        (cfg.amp.history >= 1, "amp.history", "must be >= 1"),
+        (cfg.amp.replay_size >= 1, "amp.replay_size", "must be >= 1"),
+        (cfg.amp.batch_size >= 1, "amp.batch_size", "must be >= 1"),
+        (cfg.amp.num_updates >= 0, "amp.num_updates", "must be >= 0"),
+        (len(cfg.amp.hidden_dims) >= 1, "amp.hidden_dims", "needs at least one layer"),
+        (len(cfg.ppo.actor_hidden_dims) >= 1, "ppo.actor_hidden_dims", "needs at least one layer"),
+        (len(cfg.ppo.critic_hidden_dims) >= 1, "ppo.critic_hidden_dims", "needs at least one layer"),
+        (0 < cfg.ppo.min_std <= cfg.ppo.max_std, "ppo.min_std", "needs 0 < min_std <= max_std"),
+        (cfg.ppo.init_std > 0, "ppo.init_std", "must be > 0"),
+        (cfg.ppo.num_mini_batches >= 1, "ppo.num_mini_batches", "must be >= 1"),
+        (cfg.ppo.num_mini_batches <= cfg.env.num_envs * cfg.num_steps_per_env, "ppo.num_mini_batches",
+         "more minibatches than samples per iteration"),
+        (cfg.ppo.num_learning_epochs >= 1, "ppo.num_learning_epochs", "must be >= 1"),
+        (cfg.ppo.schedule in ("adaptive", "fixed"), "ppo.schedule", "must be 'adaptive' or 'fixed'"),
+        (cfg.device in ("cpu", "cuda", "auto") or cfg.device.startswith("cuda:"), "device",
+         "must be cpu, cuda, cuda:N or auto"),
+        (cfg.torch_threads >= 0, "torch_threads", "must be >= 0"),
+    ]
+    for ok, where, what in checks:
+        if not ok:
+            value = _get(cfg, where)
+            raise UserError(f"{what}, got {value!r}", where)
+    return cfg
+
+
+def _get(cfg: object, dotted: str) -> object:
+    for part in dotted.split("."):
+        cfg = getattr(cfg, part)
+    return cfg
+
+
+def replace_env(cfg: TrainConfig, **changes: object) -> TrainConfig:
+    """A copy of ``cfg`` with some ``EnvConfig`` fields changed."""
+    return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, **changes))

@@ -1,0 +1,111 @@
+"""The exported, deterministic policy: a small weights-only ``policy.pt`` and its loader.
+
+``policy.pt`` holds the actor MLP's weights, the observation normaliser (mean, std, eps), the
+observation layout ``[[name, size], ...]`` the policy was trained on, and the training config.
+Evaluation, demos and the robot driver load it with :func:`load_policy`::
+
+    policy = load_policy("runs/x/policy.pt", obs_layout=env.obs_layout)
+    actions = policy.act(obs)          # (N, obs_dim) float32 -> (N, 7) float32, mean action
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from rsl_rl.modules import MLP
+
+from hmamp.errors import UserError
+from hmamp.learn.checkpoint import Layout, check_layout, layout_list, load_torch, save_torch
+
+POLICY_FORMAT = "hmamp-policy"
+POLICY_VERSION = 1
+
+
+class Policy:
+    """Deterministic policy ``a = MLP((obs - mean) / (std + eps))``.
+
+    Attributes:
+        obs_layout: ``((name, size), ...)`` of the observation vector it expects.
+        obs_dim, action_dim: sizes of its input and output.
+        config: the training config (plain dict) it came from.
+    """
+
+    def __init__(self, data: dict, where: str = "policy") -> None:
+        try:
+            self.obs_layout: tuple[tuple[str, int], ...] = tuple((str(n), int(s)) for n, s in data["obs_layout"])
+            self.obs_dim = int(data["obs_dim"])
+            self.action_dim = int(data["action_dim"])
+            self.hidden_dims = [int(h) for h in data["hidden_dims"]]
+            self.activation = str(data["activation"])
+            self.config: dict[str, Any] = dict(data.get("config") or {})
+            self.mlp = MLP(self.obs_dim, self.action_dim, self.hidden_dims, self.activation)
+            self.mlp.load_state_dict(data["mlp"])
+            self.obs_mean = data["obs_mean"].float().reshape(1, -1)
+            self.obs_std = data["obs_std"].float().reshape(1, -1)
+            self.obs_eps = float(data["obs_eps"])
+        except (KeyError, TypeError, ValueError, RuntimeError) as e:
+            raise UserError(f"malformed policy file: {str(e).splitlines()[0][:120]}", where) from None
+        if sum(s for _, s in self.obs_layout) != self.obs_dim or self.obs_mean.shape[1] != self.obs_dim:
+            raise UserError("malformed policy file: layout and sizes disagree", where)
+        self.mlp.eval()
+
+    @torch.no_grad()
+    def act_torch(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.mlp((obs.float() - self.obs_mean) / (self.obs_std + self.obs_eps))
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Mean actions (N, action_dim) float32 for observations (N, obs_dim) (or one (obs_dim,))."""
+        x = np.asarray(obs, dtype=np.float32)
+        single = x.ndim == 1
+        x = x.reshape(1, -1) if single else x
+        if x.ndim != 2 or x.shape[1] != self.obs_dim:
+            raise UserError(f"observation has shape {tuple(np.shape(obs))}, expected (N, {self.obs_dim})", "policy.act")
+        a = self.act_torch(torch.from_numpy(x)).numpy()
+        return a[0] if single else a
+
+
+def export_policy(
+    path: str | Path,
+    mlp: torch.nn.Module,
+    obs_mean: torch.Tensor,
+    obs_std: torch.Tensor,
+    obs_eps: float,
+    obs_layout: Layout,
+    hidden_dims: list[int] | tuple[int, ...],
+    activation: str,
+    action_dim: int,
+    config: dict | None = None,
+) -> None:
+    """Write ``policy.pt`` atomically (weights only, loadable with ``weights_only=True``)."""
+    layout = layout_list(obs_layout)
+    data = {
+        "format": POLICY_FORMAT,
+        "version": POLICY_VERSION,
+        "obs_layout": layout,
+        "obs_dim": sum(s for _, s in layout),
+        "action_dim": int(action_dim),
+        "hidden_dims": [int(h) for h in hidden_dims],
+        "activation": activation,
+        "mlp": {k: v.detach().cpu().clone() for k, v in mlp.state_dict().items()},
+        "obs_mean": obs_mean.detach().cpu().float().reshape(-1).clone(),
+        "obs_std": obs_std.detach().cpu().float().reshape(-1).clone(),
+        "obs_eps": float(obs_eps),
+        "config": config or {},
+    }
+    save_torch(path, data)
+
+
+def load_policy(path: str | Path, obs_layout: Layout | None = None) -> Policy:
+    """Load ``policy.pt``; with ``obs_layout`` given, refuse a policy trained on another layout."""
+    data = load_torch(path, "policy")
+    if data.get("format") != POLICY_FORMAT:
+        raise UserError("not an hmamp policy file", str(path))
+    if data.get("version") != POLICY_VERSION:
+        raise UserError(f"unsupported policy version {data.get('version')!r}", str(path))
+    policy = Policy(data, str(path))
+    if obs_layout is not None:
+        check_layout(policy.obs_layout, obs_layout, str(path))
+    return policy

@@ -1,0 +1,417 @@
+"""AMP + PPO training loop on :class:`hmamp.sim.env.HammerEnv`.
+
+Per iteration (SPEC section 4):
+
+1. collect ``num_steps_per_env`` control steps from every environment with the stochastic policy;
+   for every step build the discriminator window (the last ``H`` feature frames + the frame of the
+   state just reached), score it with the current discriminator (no grad) and mix
+   ``r = scale * (alpha_g * r_g + beta_s * r_s)``;
+2. discriminator updates on reference windows vs the replay buffer of recent policy windows;
+3. the PPO update (rsl-rl-lib's ``PPO``, fed our mixed reward).
+
+With ``style_weight = 0`` (RL-noAMP) no discriminator is built and no features are computed.
+A run folder holds ``config.yaml``, ``checkpoint.pt`` (atomic), TensorBoard events,
+``metrics.jsonl`` (one JSON object of scalars per iteration) and, at the end, ``policy.pt``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections import deque
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from rsl_rl.algorithms import PPO
+from rsl_rl.models import MLPModel
+from rsl_rl.modules import GaussianDistribution
+from rsl_rl.storage import RolloutStorage
+from tensordict import TensorDict
+
+from hmamp import config as config_io
+from hmamp.errors import UserError
+from hmamp.fileio import ensure_writable_dir, write_text
+from hmamp.learn.amp import AMP
+from hmamp.learn.checkpoint import layout_list, load_checkpoint, rng_state, save_checkpoint, set_rng_state
+from hmamp.learn.config import TrainConfig, validate
+from hmamp.learn.policy import export_policy
+from hmamp.progress import bar
+from hmamp.sim.env import HammerEnv
+
+CONFIG_FILE = "config.yaml"
+CHECKPOINT_FILE = "checkpoint.pt"
+POLICY_FILE = "policy.pt"
+METRICS_FILE = "metrics.jsonl"
+OBS_GROUPS = {"actor": ["policy"], "critic": ["policy"]}
+
+
+def mix_rewards(
+    r_goal: torch.Tensor, r_style: torch.Tensor, goal_weight: float, style_weight: float, scale: float = 1.0
+) -> torch.Tensor:
+    """The reward PPO sees: ``scale * (goal_weight * r_goal + style_weight * r_style)``."""
+    return scale * (goal_weight * r_goal + style_weight * r_style)
+
+
+def resolve_device(name: str) -> str:
+    if name == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if name.startswith("cuda") and not torch.cuda.is_available():
+        raise UserError("CUDA is not available on this machine", "device")
+    return name
+
+
+class AMPRunner:
+    """Builds the environment, PPO and (if ``style_weight > 0``) the discriminator, and trains.
+
+    Args:
+        cfg: the full training config.
+        out_dir: run folder (created); ``None`` writes nothing (tests, benchmarks).
+        progress: show a tqdm bar.
+    """
+
+    def __init__(self, cfg: TrainConfig, out_dir: str | Path | None = None, progress: bool = True) -> None:
+        self.cfg = validate(cfg)
+        self.out_dir = ensure_writable_dir(out_dir) if out_dir is not None else None
+        self.progress = progress
+        self.device = resolve_device(cfg.device)
+        torch.set_num_threads(cfg.torch_threads or os.cpu_count() or 1)
+        _seed_everything(cfg.seed)
+
+        self.env = HammerEnv(cfg.env, seed=cfg.seed)
+        self.obs_layout = tuple((str(n), int(s)) for n, s in self.env.obs_layout)
+        self.num_envs = self.env.num_envs
+        self.reward_scale = float(cfg.env.control_dt) if cfg.reward_dt_scale else 1.0
+        obs = self._obs(self.env.reset())
+
+        p = cfg.ppo
+        dist = {"class_name": GaussianDistribution, "init_std": p.init_std, "std_range": (p.min_std, p.max_std)}
+        actor = MLPModel(obs, OBS_GROUPS, "actor", self.env.action_dim, p.actor_hidden_dims, p.activation,
+                         p.obs_normalization, distribution_cfg=dist)
+        critic = MLPModel(obs, OBS_GROUPS, "critic", 1, p.critic_hidden_dims, p.activation, p.obs_normalization)
+        storage = RolloutStorage("rl", self.num_envs, cfg.num_steps_per_env, obs, [self.env.action_dim], self.device)
+        self.alg = PPO(
+            actor, critic, storage,
+            num_learning_epochs=p.num_learning_epochs, num_mini_batches=p.num_mini_batches, clip_param=p.clip_param,
+            gamma=p.gamma, lam=p.lam, value_loss_coef=p.value_loss_coef, entropy_coef=p.entropy_coef,
+            learning_rate=p.learning_rate, max_grad_norm=p.max_grad_norm, use_clipped_value_loss=p.use_clipped_value_loss,
+            schedule=p.schedule, desired_kl=p.desired_kl, device=self.device,
+        )
+        self.amp = self._build_amp() if cfg.style_weight > 0 else None
+        self.obs = obs
+        self.history: torch.Tensor | None = None  # (N, H + 1, F) last feature frames per env
+        self._reset_history(np.ones(self.num_envs, bool))
+
+        self.iteration = 0  # completed iterations
+        self.total_steps = 0
+        self.elapsed_s = 0.0  # training wall time over all sessions of this run
+        self.last_rollout: dict[str, torch.Tensor] = {}
+        self._ep_terms: dict[str, np.ndarray] = {}
+        self._ep_len = np.zeros(self.num_envs, np.int64)
+        self._recent: deque[dict[str, float]] = deque(maxlen=max(100, self.num_envs))
+        self._writer = None
+
+    # --- construction helpers -------------------------------------------------------------------
+
+    def _build_amp(self) -> AMP:
+        from hmamp.motion.clip import default_motion_paths, load_clips
+        from hmamp.motion.dataset import MotionDataset
+        from hmamp.motion.features import FEATURE_DIM
+
+        a = self.cfg.amp
+        clips = load_clips(self.cfg.motions or default_motion_paths())
+        self.motion = MotionDataset(clips, dt=float(self.cfg.env.control_dt), history=a.history, device=self.device)
+        return AMP(
+            a.history + 1, FEATURE_DIM, self.motion.sample, a.hidden_dims, a.activation, a.normalize_inputs,
+            a.learning_rate, a.weight_decay_trunk, a.weight_decay_head, a.grad_penalty, a.num_updates,
+            a.batch_size, a.replay_size, a.gamma_d, self.device,
+        )
+
+    def _obs(self, obs: np.ndarray) -> TensorDict:
+        t = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
+        return TensorDict({"policy": t}, batch_size=[t.shape[0]], device=self.device)
+
+    def _features(self, keypoints: np.ndarray, target: np.ndarray) -> torch.Tensor:
+        from hmamp.motion.features import amp_features
+
+        return torch.from_numpy(amp_features(keypoints, target)).to(self.device)
+
+    def _reset_history(self, mask: np.ndarray) -> None:
+        """Fill the windows of envs ``mask`` with their current (post-reset) frame, repeated."""
+        if self.amp is None or not mask.any():
+            return
+        with torch.inference_mode():  # the history only ever lives in inference mode (rollouts)
+            frame = self._features(self.env.keypoints()[mask], self.env.targets()[mask])
+            window = frame[:, None, :].expand(-1, self.cfg.amp.history + 1, -1)
+            if self.history is None:
+                self.history = window.clone()
+            else:
+                self.history[torch.from_numpy(mask).to(self.device)] = window
+
+    # --- one iteration --------------------------------------------------------------------------
+
+    def collect(self) -> dict[str, float]:
+        """One rollout into PPO's storage, then the returns; per-step means and timings."""
+        cfg, n, steps = self.cfg, self.num_envs, self.cfg.num_steps_per_env
+        goal = torch.zeros(steps, n)
+        style = torch.zeros(steps, n)
+        d_pol = torch.zeros(steps, n)
+        env_s = 0.0
+        self.alg.train_mode()
+        with torch.inference_mode():
+            for t in range(steps):
+                actions = self.alg.act(self.obs)
+                t0 = time.perf_counter()
+                obs, r_goal, terminated, truncated, info = self.env.step(actions.cpu().numpy())
+                env_s += time.perf_counter() - t0
+                done = np.logical_or(terminated, truncated)
+                goal[t] = torch.as_tensor(r_goal, dtype=torch.float32)
+                if self.amp is not None:
+                    frame = self._features(info["keypoints"], info["target"])
+                    windows = torch.cat([self.history[:, 1:], frame[:, None, :]], dim=1)
+                    r_s, d = self.amp.style_reward(windows)
+                    self.amp.record(windows)
+                    self.history = windows
+                    self._reset_history(done)
+                    style[t], d_pol[t] = r_s.cpu(), d.cpu()
+                reward = mix_rewards(goal[t], style[t], cfg.goal_weight, cfg.style_weight, self.reward_scale)
+                self.obs = self._obs(obs)
+                time_outs = torch.as_tensor(np.logical_and(truncated, ~terminated), device=self.device)
+                self.alg.process_env_step(self.obs, reward.to(self.device), torch.as_tensor(done, device=self.device),
+                                          {"time_outs": time_outs})
+                self._track_episodes(info, done, style[t].numpy())
+            self.alg.compute_returns(self.obs)
+        self.last_rollout = {"goal": goal, "style": style}
+        out = {"reward/goal": float(goal.mean()), "time/env_s": env_s}
+        if self.amp is not None:
+            out.update({"reward/style": float(style.mean()), "amp/D_policy_rollout": float(d_pol.mean())})
+        return out
+
+    def _track_episodes(self, info: dict, done: np.ndarray, r_style: np.ndarray) -> None:
+        terms = dict(info.get("reward_terms", {}))
+        if self.amp is not None:
+            terms["style"] = r_style
+        for name, value in terms.items():
+            acc = self._ep_terms.setdefault(name, np.zeros(self.num_envs))
+            acc += np.asarray(value, dtype=np.float64)
+        self._ep_len += 1
+        for i in np.flatnonzero(done):
+            ep = {f"episode/{k}": float(v[i]) for k, v in self._ep_terms.items()}
+            ep["episode/length"] = float(self._ep_len[i])
+            ep["episode/success"] = float(bool(info.get("success", np.zeros(self.num_envs, bool))[i]))
+            if "failure" in info:
+                ep["episode/failure"] = float(bool(info["failure"][i]))
+            self._recent.append(ep)
+            for v in self._ep_terms.values():
+                v[i] = 0.0
+            self._ep_len[i] = 0
+
+    def update(self) -> dict[str, float]:
+        """Discriminator updates, then the PPO update; losses and timings."""
+        out: dict[str, float] = {}
+        t0 = time.perf_counter()
+        if self.amp is not None:
+            out.update({f"amp/{k}": v for k, v in self.amp.update().items()})
+        t1 = time.perf_counter()
+        losses = self.alg.update()
+        t2 = time.perf_counter()
+        out.update({f"ppo/{k}": float(v) for k, v in losses.items()})
+        out["ppo/learning_rate"] = float(self.alg.learning_rate)
+        out["ppo/action_std"] = float(self.alg.actor.distribution.std_param.clamp(
+            self.cfg.ppo.min_std, self.cfg.ppo.max_std).mean())
+        out["time/disc_s"] = t1 - t0
+        out["time/ppo_s"] = t2 - t1
+        return out
+
+    def step(self) -> dict[str, float]:
+        """One full iteration; returns its scalars (also logged when a run folder is set)."""
+        t0 = time.perf_counter()
+        stats = self.collect()
+        t1 = time.perf_counter()
+        stats.update(self.update())
+        dt = time.perf_counter() - t0
+        steps = self.num_envs * self.cfg.num_steps_per_env
+        self.iteration += 1
+        self.total_steps += steps
+        self.elapsed_s += dt
+        stats["time/collect_s"] = t1 - t0
+        stats["time/iteration_s"] = dt
+        stats["perf/steps_per_s"] = steps / dt
+        stats["perf/env_steps_per_s"] = steps / max(stats["time/env_s"], 1e-9)
+        if self._recent:
+            keys = sorted({k for ep in self._recent for k in ep})
+            for k in keys:
+                vals = [ep[k] for ep in self._recent if k in ep]
+                stats[k] = float(np.mean(vals))
+        stats.update({"iteration": self.iteration, "env_steps": self.total_steps, "wall_s": self.elapsed_s})
+        return stats
+
+    # --- the loop -------------------------------------------------------------------------------
+
+    def learn(self) -> dict[str, float]:
+        """Train until ``cfg.num_iterations``; checkpoints every ``save_interval`` and at the end."""
+        last: dict[str, float] = {}
+        pbar = bar(self.cfg.num_iterations, "train", "it", disable=not self.progress)
+        pbar.update(self.iteration)
+        try:
+            while self.iteration < self.cfg.num_iterations:
+                last = self.step()
+                self._log(last)
+                if self.iteration % self.cfg.save_interval == 0 or self.iteration == self.cfg.num_iterations:
+                    self.save()
+                pbar.update(1)
+                post = {"steps/s": f"{last['perf/steps_per_s']:.0f}"}
+                if "episode/success" in last:
+                    post["success"] = f"{last['episode/success']:.2f}"
+                if "reward/style" in last:
+                    post["style"] = f"{last['reward/style']:.3f}"
+                pbar.set_postfix(post, refresh=False)
+        finally:
+            pbar.close()
+            if self._writer is not None:
+                self._writer.flush()
+        if self.out_dir is not None:
+            self.export(self.out_dir / POLICY_FILE)
+        return last
+
+    def _log(self, stats: dict[str, float]) -> None:
+        if self.out_dir is None:
+            return
+        if self._writer is None:
+            from torch.utils.tensorboard import SummaryWriter
+
+            # purge_step drops events a killed session wrote after the checkpoint it resumed from.
+            self._writer = SummaryWriter(log_dir=str(self.out_dir), purge_step=self.iteration)
+        for k, v in stats.items():
+            if k not in ("iteration",) and isinstance(v, (int, float)) and math.isfinite(v):
+                self._writer.add_scalar(k, v, self.iteration)
+        with open(self.out_dir / METRICS_FILE, "a") as f:  # one write per line: a kill truncates at most it
+            f.write(json.dumps(stats) + "\n")
+
+    # --- checkpoints and export -----------------------------------------------------------------
+
+    def state_dict(self) -> dict[str, Any]:
+        state = {
+            "iteration": self.iteration,
+            "total_steps": self.total_steps,
+            "elapsed_s": self.elapsed_s,
+            "obs_layout": layout_list(self.obs_layout),
+            "config": config_io.to_dict(self.cfg),
+            "ppo": self.alg.save(),
+            "learning_rate": float(self.alg.learning_rate),
+            "amp": self.amp.state_dict() if self.amp is not None else None,
+            "rng": rng_state(),
+        }
+        env_rng = getattr(self.env, "rng", None)
+        if isinstance(env_rng, np.random.Generator):
+            state["env_rng"] = env_rng.bit_generator.state
+        return state
+
+    def load_state_dict(self, state: dict[str, Any], where: str = "checkpoint") -> None:
+        if (state.get("amp") is None) != (self.amp is None):
+            raise UserError("checkpoint and config disagree on the style reward (style_weight 0 vs > 0)", where)
+        try:
+            self.alg.load(state["ppo"], None, strict=True)
+            if self.amp is not None:
+                self.amp.load_state_dict(state["amp"])
+        except (KeyError, RuntimeError, ValueError) as e:
+            raise UserError(f"checkpoint does not fit this config: {str(e).splitlines()[0][:160]}", where) from None
+        self.alg.learning_rate = float(state["learning_rate"])
+        self.iteration = int(state["iteration"])
+        self.total_steps = int(state["total_steps"])
+        self.elapsed_s = float(state["elapsed_s"])
+        set_rng_state(state["rng"])
+        env_rng = getattr(self.env, "rng", None)
+        if isinstance(env_rng, np.random.Generator) and "env_rng" in state:
+            env_rng.bit_generator.state = state["env_rng"]
+
+    def save(self, path: str | Path | None = None) -> Path | None:
+        """Write the checkpoint atomically (default: ``<run>/checkpoint.pt``)."""
+        if path is None:
+            if self.out_dir is None:
+                return None
+            path = self.out_dir / CHECKPOINT_FILE
+        save_checkpoint(path, self.state_dict())
+        return Path(path)
+
+    def load(self, path: str | Path) -> None:
+        """Restore a checkpoint of this config's layout (refuses another observation layout)."""
+        self.load_state_dict(load_checkpoint(path, self.obs_layout), str(path))
+        # Fresh episodes after a restore: the simulator state is not part of a checkpoint.
+        self.obs = self._obs(self.env.reset())
+        self._reset_history(np.ones(self.num_envs, bool))
+        self._ep_len[:] = 0
+        for v in self._ep_terms.values():
+            v[:] = 0.0
+
+    def export(self, path: str | Path) -> None:
+        """Write the deterministic policy (``policy.pt``) for evaluation, demos and the robot."""
+        actor = self.alg.get_policy()
+        norm = actor.obs_normalizer
+        if self.cfg.ppo.obs_normalization:
+            mean, std, eps = norm.mean, norm.std, float(norm.eps)
+        else:
+            dim = sum(s for _, s in self.obs_layout)
+            mean, std, eps = torch.zeros(dim), torch.ones(dim), 0.0
+        export_policy(path, actor.mlp, mean, std, eps, self.obs_layout, list(self.cfg.ppo.actor_hidden_dims),
+                      self.cfg.ppo.activation, self.env.action_dim, config_io.to_dict(self.cfg))
+
+
+# --- run folders ---------------------------------------------------------------------------------
+
+
+def start_run(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> AMPRunner:
+    """A new run in ``out_dir`` (refuses a folder that already holds a run: use ``--resume``)."""
+    out = Path(out_dir)
+    if (out / CONFIG_FILE).exists() or (out / CHECKPOINT_FILE).exists():
+        raise UserError("run folder already holds a run; use --resume or another --out", str(out))
+    runner = AMPRunner(cfg, out, progress)
+    config_io.save(cfg, out / CONFIG_FILE)
+    return runner
+
+
+def resume_run(out_dir: str | Path, num_iterations: int | None = None, progress: bool = True) -> AMPRunner:
+    """Continue the run in ``out_dir`` from its last checkpoint (or from scratch if none was written)."""
+    out = Path(out_dir)
+    cfg = load_config(out / CONFIG_FILE)
+    if num_iterations is not None:
+        cfg.num_iterations = num_iterations
+        config_io.save(cfg, out / CONFIG_FILE)
+    runner = AMPRunner(cfg, out, progress)
+    if (out / CHECKPOINT_FILE).exists():
+        runner.load(out / CHECKPOINT_FILE)
+    _truncate_metrics(out / METRICS_FILE, runner.iteration)
+    return runner
+
+
+def load_config(path: Path) -> TrainConfig:
+    try:
+        return config_io.load(TrainConfig, path)
+    except TypeError as e:  # a required field is missing from the file
+        raise UserError(f"incomplete config: {e}", str(path)) from None
+
+
+def _truncate_metrics(path: Path, iteration: int) -> None:
+    """Keep the metrics of iterations up to the checkpoint (a killed session may have written more)."""
+    if not path.exists():
+        return
+    kept = []
+    for line in path.read_text().splitlines():
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            continue  # a line cut by the kill
+        if isinstance(row, dict) and row.get("iteration", math.inf) <= iteration:
+            kept.append(line)
+    write_text(path, "".join(line + "\n" for line in kept))
+
+
+def _seed_everything(seed: int) -> None:
+    import random
+
+    random.seed(seed)
+    np.random.seed(seed % 2**32)
+    torch.manual_seed(seed)

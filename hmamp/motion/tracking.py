@@ -1,0 +1,285 @@
+"""Point tracking through a video: pyramidal Lucas–Kanade with a forward–backward check.
+
+A point is *tracked* in a frame when LK converges, tracking the found point back lands within
+``fb_threshold`` px of where it started, the patch still looks like the last good one (normalised
+cross-correlation) and the point is inside the frame. Otherwise it is *lost* in that frame. A lost
+point is looked for again in every later frame, starting from its last good frame: points of a
+rigid group (the tool) predict where a lost member went from the members still tracked (a 2-D
+similarity transform), other points from where they were last seen.
+
+:func:`fill_gaps` then interpolates short gaps and refuses long ones.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
+
+import cv2
+import numpy as np
+
+from hmamp.errors import UserError
+
+
+@dataclass
+class TrackerParams:
+    window: int = 15  # px, LK window side (odd)
+    levels: int = 3  # pyramid levels above the full image
+    fb_threshold: float = 1.0  # px, forward–backward disagreement that counts as lost
+    ncc_threshold: float = 0.5  # patch similarity to the last good patch, below = lost
+    min_texture: float = 1e-3  # smallest eigenvalue of the patch structure tensor (grey levels / 255)^2
+    iterations: int = 40
+    predict_acceleration: bool = True
+    fine_levels: tuple[int, ...] = (0, 1)
+
+
+def to_gray(frame: np.ndarray) -> np.ndarray:
+    return frame if frame.ndim == 2 else cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+
+
+def patch_texture(gray: np.ndarray, point: np.ndarray, window: int) -> float:
+    """Smallest eigenvalue of the structure tensor of the patch around ``point`` (0 = flat)."""
+    patch = cv2.getRectSubPix(gray, (window + 2, window + 2), (float(point[0]), float(point[1]))).astype(np.float64) / 255.0
+    gx = np.diff(patch, axis=1)[:-1, :]
+    gy = np.diff(patch, axis=0)[:, :-1]
+    a, b, c = np.mean(gx * gx), np.mean(gx * gy), np.mean(gy * gy)
+    return float(0.5 * (a + c - np.sqrt((a - c) ** 2 + 4 * b * b)))
+
+
+def ncc(gray_a: np.ndarray, pa: np.ndarray, gray_b: np.ndarray, pb: np.ndarray, window: int) -> float:
+    """Normalised cross-correlation of the two patches around ``pa`` and ``pb`` (sub-pixel)."""
+    a = cv2.getRectSubPix(gray_a, (window, window), (float(pa[0]), float(pa[1]))).astype(np.float64)
+    b = cv2.getRectSubPix(gray_b, (window, window), (float(pb[0]), float(pb[1]))).astype(np.float64)
+    a -= a.mean()
+    b -= b.mean()
+    den = np.sqrt((a * a).sum() * (b * b).sum())
+    return float((a * b).sum() / den) if den > 1e-9 else 0.0
+
+
+def similarity_predict(src: np.ndarray, dst: np.ndarray, query: np.ndarray) -> np.ndarray:
+    """Least-squares 2-D similarity (rotation, scale, shift) ``src -> dst`` applied to ``query``.
+
+    ``src, dst (K, 2)``, K >= 2 (K = 1 gives a pure shift).
+    """
+    zs = src[:, 0] + 1j * src[:, 1]
+    zd = dst[:, 0] + 1j * dst[:, 1]
+    ms, md = zs.mean(), zd.mean()
+    den = np.sum(np.abs(zs - ms) ** 2)
+    a = np.sum((zd - md) * np.conj(zs - ms)) / den if len(zs) > 1 and den > 1e-9 else 1.0
+    zq = a * (query[0] + 1j * query[1] - ms) + md
+    return np.array([zq.real, zq.imag])
+
+
+class PointTracker:
+    """Follows ``N`` points marked on the first frame, one frame at a time.
+
+    ``groups``: lists of point indices that move as one rigid body in the image plane.
+    """
+
+    def __init__(self, first_frame: np.ndarray, points: np.ndarray, names: Sequence[str],
+                 groups: Sequence[Sequence[int]] = (), params: TrackerParams | None = None,
+                 where: str = "") -> None:
+        self.p = params or TrackerParams()
+        self.names = tuple(names)
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        gray = to_gray(first_frame)
+        h, w = gray.shape
+        self.size = (w, h)
+        for name, q in zip(self.names, pts):
+            if not (0 <= q[0] <= w - 1 and 0 <= q[1] <= h - 1):
+                raise UserError(f"point {name!r} at ({q[0]:g}, {q[1]:g}) is outside the {w}x{h} frame", where)
+            if patch_texture(gray, q, self.p.window) < self.p.min_texture:
+                raise UserError(f"nothing to track at point {name!r} ({q[0]:g}, {q[1]:g}): the image is flat "
+                                "there; mark a textured spot (a marker, an edge corner)", where)
+        self.group_of = {i: list(g) for g in groups for i in g}
+        self.t = 0
+        self.history = [pts.copy()]  # positions per frame (NaN where lost)
+        self.ref_gray = [gray] * len(pts)  # last frame where each point was tracked
+        self.ref_t = np.zeros(len(pts), int)
+        self.ref_pts = pts.copy()
+
+    @property
+    def last(self) -> np.ndarray:
+        return self.history[-1]
+
+    def _lk(self, src_gray: np.ndarray, dst_gray: np.ndarray, src: np.ndarray, guess: np.ndarray,
+            levels: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """LK ``src -> dst`` from the guesses, then back; returns (found, status, fb error px)."""
+        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, self.p.iterations, 0.01)
+        kw = dict(winSize=(self.p.window, self.p.window), maxLevel=levels, criteria=crit,
+                  flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+        p0 = src.astype(np.float32).reshape(-1, 1, 2)
+        p1, st1, _ = cv2.calcOpticalFlowPyrLK(src_gray, dst_gray, p0, guess.astype(np.float32).reshape(-1, 1, 2), **kw)
+        back, st2, _ = cv2.calcOpticalFlowPyrLK(dst_gray, src_gray, p1, p0.copy(), **kw)
+        fb = np.linalg.norm(back.reshape(-1, 2) - src.reshape(-1, 2), axis=1)
+        return p1.reshape(-1, 2).astype(np.float64), (st1.ravel() == 1) & (st2.ravel() == 1), fb
+
+    def _accept(self, i: int, q: np.ndarray, ok: bool, fb: float, gray: np.ndarray) -> bool:
+        w, h = self.size
+        r = self.p.window // 2
+        inside = r <= q[0] <= w - 1 - r and r <= q[1] <= h - 1 - r
+        if not (ok and inside and fb <= self.p.fb_threshold):
+            return False
+        return ncc(self.ref_gray[i], self.ref_pts[i], gray, q, self.p.window) >= self.p.ncc_threshold
+
+    def _search(self, idx: list[int], gray: np.ndarray, guesses: list[np.ndarray],
+                found: dict[int, tuple[np.ndarray, float]]) -> None:
+        """Try each guess ``(len(idx), 2)`` at a fine and a coarse pyramid; keep the lowest fb error.
+
+        Coarse levels catch fast motion but blur neighbouring markers together; the fine level
+        from a good guess (constant velocity, rigid group) does not.
+        """
+        if not idx:
+            return
+        src_gray = self.ref_gray[idx[0]]
+        src = self.ref_pts[idx]
+        for guess in guesses:
+            for levels in sorted({*self.p.fine_levels, self.p.levels}):
+                q, ok, fb = self._lk(src_gray, gray, src, guess, levels)
+                for k, i in enumerate(idx):
+                    if self._accept(i, q[k], bool(ok[k]), float(fb[k]), gray) and (i not in found or fb[k] < found[i][1]):
+                        found[i] = (q[k], float(fb[k]))
+
+    def _velocity_guess(self, idx: list[int]) -> np.ndarray:
+        """Constant-velocity prediction from the last two frames (last position where unknown)."""
+        now = self.ref_pts[idx]
+        if len(self.history) < 2:
+            return now
+        step = now - self.history[-2][idx]
+        guess = np.where(np.isfinite(step), now + step, now)
+        if len(self.history) >= 3 and self.p.predict_acceleration:
+            acc = step - (self.history[-2][idx] - self.history[-3][idx])
+            guess = np.where(np.isfinite(acc), guess + acc, guess)
+        return guess
+
+    def _group_guess(self, i: int, found: dict[int, tuple[np.ndarray, float]]) -> np.ndarray | None:
+        """Where point ``i`` went if it moved with its rigid group (None: no mate tracked)."""
+        t0 = self.ref_t[i]
+        mates = [j for j in self.group_of.get(i, []) if j != i and j in found
+                 and np.isfinite(self.history[t0][j]).all()]
+        if not mates:
+            return None
+        src = np.array([self.history[t0][j] for j in mates])
+        dst = np.array([found[j][0] for j in mates])
+        return similarity_predict(src, dst, self.ref_pts[i])
+
+    def update(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Track into the next frame; returns ``(positions (N, 2) px, NaN where lost; fb error (N,) px)``."""
+        gray = to_gray(frame)
+        n = len(self.names)
+        self.t += 1
+        found: dict[int, tuple[np.ndarray, float]] = {}
+        # 1. points tracked in the previous frame, batched: from there and from constant velocity
+        alive = [i for i in range(n) if self.ref_t[i] == self.t - 1]
+        if alive:
+            self._search(alive, gray, [self.ref_pts[alive], self._velocity_guess(alive)], found)
+        # 2. the rest (lost now or earlier): from the last good frame, at the last position and
+        #    where the rigid group says the point went
+        for i in range(n):
+            if i in found:
+                continue
+            guesses = [self.ref_pts[i][None]]
+            g = self._group_guess(i, found)
+            if g is not None:
+                guesses.append(g[None])
+            self._search([i], gray, guesses, found)
+        out = np.full((n, 2), np.nan)
+        fb_all = np.full(n, np.inf)
+        for i, (q, fb) in found.items():
+            out[i] = q
+            fb_all[i] = fb
+            self.ref_gray[i] = gray
+            self.ref_t[i] = self.t
+            self.ref_pts[i] = q
+        self.history.append(out)
+        return out, fb_all
+
+
+@dataclass
+class TrackResult:
+    """Tracked positions of named points through a video."""
+
+    names: tuple[str, ...]
+    points: np.ndarray  # (T, N, 2) px, NaN where lost
+    fb_error: np.ndarray  # (T, N) px forward–backward error (0 on frame 0, inf where LK failed)
+
+    @property
+    def lost(self) -> np.ndarray:
+        """``(T, N)`` bool: the point was not tracked in that frame."""
+        return ~np.isfinite(self.points).all(axis=-1)
+
+
+def track_frames(frames: Iterable[np.ndarray], points: np.ndarray, names: Sequence[str],
+                 groups: Sequence[Sequence[int]] = (), params: TrackerParams | None = None,
+                 where: str = "") -> TrackResult:
+    """Track ``points (N, 2)`` marked on the first of ``frames`` through all of them."""
+    it = iter(frames)
+    first = next(it)
+    tracker = PointTracker(first, points, names, groups, params, where)
+    fbs = [np.zeros(len(names))]
+    for frame in it:
+        _, fb = tracker.update(frame)
+        fbs.append(fb)
+    return TrackResult(tuple(names), np.array(tracker.history), np.array(fbs))
+
+
+def lost_runs(lost: np.ndarray) -> list[tuple[int, int]]:
+    """Runs of True in a ``(T,)`` bool array as inclusive ``(first, last)`` frame pairs."""
+    lost = np.asarray(lost, bool)
+    edges = np.diff(np.concatenate([[0], lost.astype(np.int8), [0]]))
+    starts = np.flatnonzero(edges == 1)
+    stops = np.flatnonzero(edges == -1) - 1
+    return list(zip(starts.tolist(), stops.tolist()))
+
+
+def frames_text(runs: Sequence[tuple[int, int]]) -> str:
+    return ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in runs)
+
+
+@dataclass
+class GapReport:
+    start: int  # first frame kept
+    stop: int  # one past the last frame kept
+    interpolated: dict[str, list[tuple[int, int]]] = field(default_factory=dict)  # name -> runs filled
+    cut: dict[str, list[tuple[int, int]]] = field(default_factory=dict)  # name -> runs at the ends, cut off
+
+
+def fill_gaps(points: np.ndarray, names: Sequence[str], max_gap: int, min_frames: int = 5,
+              where: str = "") -> tuple[np.ndarray, GapReport]:
+    """Interpolate short gaps of ``points (T, N, D)`` (NaN = lost) and trim gaps at the ends.
+
+    A gap inside the video of at most ``max_gap`` frames is filled linearly; a longer one is a
+    UserError naming the point and frames. Gaps touching the first or last frame end the clip
+    there (nothing to interpolate from). Returns the kept frames ``[start, stop)`` and a report.
+    """
+    pts = np.array(points, dtype=np.float64)
+    t_all = np.arange(pts.shape[0])
+    lost = ~np.isfinite(pts).all(axis=-1)
+    start, stop = 0, pts.shape[0]
+    report = GapReport(0, 0)
+    for i, name in enumerate(names):
+        runs = lost_runs(lost[:, i])
+        for a, b in runs:
+            if a == 0:
+                start = max(start, b + 1)
+                report.cut.setdefault(name, []).append((a, b))
+            elif b == len(t_all) - 1:
+                stop = min(stop, a)
+                report.cut.setdefault(name, []).append((a, b))
+    if stop - start < min_frames:
+        bad = [f"{n!r} lost in frames {frames_text(r)}" for n, r in report.cut.items()]
+        raise UserError(f"too few frames tracked ({max(stop - start, 0)} of {pts.shape[0]}): "
+                        + "; ".join(bad) + "; is the person/tool visible at the marked points?", where)
+    for i, name in enumerate(names):
+        runs = [(a, b) for a, b in lost_runs(lost[start:stop, i])]
+        long_runs = [(a + start, b + start) for a, b in runs if b - a + 1 > max_gap]
+        if long_runs:
+            raise UserError(f"tracking of {name!r} lost for more than {max_gap} frames in frames "
+                            f"{frames_text(long_runs)}; cut the video before that, or raise --max-gap", where)
+        if runs:
+            report.interpolated[name] = [(a + start, b + start) for a, b in runs]
+            good = ~lost[:, i]
+            for d in range(pts.shape[2]):
+                pts[~good, i, d] = np.interp(t_all[~good], t_all[good], pts[good, i, d])
+    report.start, report.stop = start, stop
+    return pts[start:stop], report

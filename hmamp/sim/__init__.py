@@ -1,0 +1,1 @@
+"""The world: MJCF scene, batched MuJoCo HammerEnv, Gymnasium wrapper, rendering."""

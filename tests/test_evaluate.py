@@ -1,0 +1,127 @@
+"""``hmamp evaluate`` and ``hmamp report``: tables, files, and one-line errors for bad input."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from hmamp.cli import main
+from hmamp.eval.evaluate import mean_ci, nail_placements
+from hmamp.sim.env import EnvConfig
+
+DATASET = Path(__file__).resolve().parents[2] / "shared/datasets/hammer_motions"
+
+
+def test_mean_ci_is_the_student_t_interval():
+    x = [1.0, 2.0, 3.0, 4.0, float("nan")]
+    s = mean_ci(x)
+    assert s["n"] == 4 and s["mean"] == pytest.approx(2.5)
+    assert s["ci95"] == pytest.approx(3.182446 * np.std([1, 2, 3, 4], ddof=1) / 2, rel=1e-5)
+
+
+def test_placements_depend_on_the_seed_only():
+    a = nail_placements(EnvConfig(num_envs=4), 10, seed=7)
+    b = nail_placements(EnvConfig(num_envs=32), 10, seed=7)
+    np.testing.assert_array_equal(a, b)
+    assert not np.allclose(a, nail_placements(EnvConfig(num_envs=4), 10, seed=8))
+
+
+@pytest.fixture(scope="module")
+def dppcp_eval(tmp_path_factory):
+    out = tmp_path_factory.mktemp("eval")
+    js, cs = out / "dppcp.json", out / "dppcp.csv"
+    args = ["evaluate", "--method", "dppcp", "--trials", "6", "--seed", "3", "--envs", "6", "--json", str(js), "--csv", str(cs)]
+    if DATASET.is_dir():
+        args += ["--motions", str(DATASET)]
+    return main(args), js, cs
+
+
+def test_evaluate_dppcp_prints_the_table_and_writes_json_and_csv(dppcp_eval, capsys):
+    rc, js, cs = dppcp_eval
+    assert rc == 0
+    doc = json.loads(js.read_text())
+    assert doc["method"] == "dppcp" and doc["trials"] == 6 and len(doc["per_trial"]) == 6
+    assert doc["summary"]["success"]["mean"] >= 5 / 6
+    assert doc["summary"]["knock_impulse"]["mean"] > 0
+    assert 0 < doc["summary"]["frechet"]["mean"] < 2.0
+    assert len(doc["traces"][0]["head_path"]) >= 2
+    rows = list(csv.DictReader(cs.open()))
+    assert len(rows) == 6 and float(rows[0]["arm_energy"]) > 0
+
+
+def test_evaluate_prints_every_metric(tmp_path, capsys):
+    assert main(["evaluate", "--method", "dppcp", "--trials", "2", "--envs", "2"]) == 0
+    out = capsys.readouterr().out
+    for label in ("knock impulse", "energy efficiency", "vertical force ratio", "Frechet", "success rate", "backswing"):
+        assert label in out
+
+
+def test_report_writes_index_and_figures(dppcp_eval, tmp_path):
+    _, js, _ = dppcp_eval
+    run = tmp_path / "run"
+    run.mkdir()
+    out = tmp_path / "report"
+    assert main(["report", str(run), "--out", str(out), "--eval", str(js), "--no-video"]) == 0
+    md = (out / "index.md").read_text()
+    assert "DPPCP" in md and "4238" in md  # ours beside the authors'
+    for png in ("training_rewards.png", "discriminator.png", "head_paths.png", "nail_force.png"):
+        assert (out / png).stat().st_size > 1000
+    assert "<table>" in (out / "index.html").read_text()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".report")]  # no temp folder left
+
+
+def _exit_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("hmamp: error: "), err
+    return err[0]
+
+
+def test_trials_zero_is_refused(capsys):
+    assert main(["evaluate", "--method", "dppcp", "--trials", "0"]) == 2
+    assert "--trials" in _exit_line(capsys)
+
+
+def test_run_dir_without_checkpoint_is_refused(tmp_path, capsys):
+    assert main(["evaluate", "--method", "hmamp", "--run", str(tmp_path), "--trials", "1"]) == 2
+    assert "no policy.pt or checkpoint" in _exit_line(capsys)
+
+
+def test_policy_with_another_obs_layout_is_refused(tmp_path, capsys):
+    from hmamp.learn.policy import export_policy
+    from rsl_rl.modules import MLP
+
+    layout = [["joint_pos", 7], ["something_else", 3]]
+    mlp = MLP(10, 7, [8], "elu")
+    path = tmp_path / "policy.pt"
+    export_policy(path, mlp, torch.zeros(10), torch.ones(10), 1e-8, layout, [8], "elu", 7)
+    assert main(["evaluate", "--method", "hmamp", "--policy", str(path), "--trials", "1"]) == 2
+    assert "observation layout" in _exit_line(capsys)
+
+
+def test_unwritable_output_is_refused_before_any_work(tmp_path, capsys):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    os.chmod(locked, 0o500)
+    try:
+        if os.access(locked, os.W_OK):
+            pytest.skip("running as a user who can write anywhere")
+        assert main(["evaluate", "--method", "dppcp", "--trials", "1", "--json", str(locked / "x.json")]) == 2
+        _exit_line(capsys)
+        assert list(locked.iterdir()) == []
+    finally:
+        os.chmod(locked, 0o700)
+
+
+def test_output_under_a_file_is_refused(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["evaluate", "--method", "dppcp", "--trials", "1", "--json", str(blocker / "out.json")]) == 2
+    _exit_line(capsys)
+    assert main(["report", "--out", str(blocker / "rep"), "--eval", str(blocker)]) == 2
+    _exit_line(capsys)
