@@ -14,7 +14,7 @@ from hmamp.errors import UserError
 from hmamp.motion.clip import ROLES, Clip, default_motion_paths, load_clip, load_clips, role_of_column, save_clip
 from hmamp.motion.synthetic import synthetic_clip
 
-PUBLISHED = Path(__file__).resolve().parents[2] / "shared/datasets/hammer_motions"
+from conftest import PUBLISHED_CLIPS as PUBLISHED  # noqa: E402
 needs_published = pytest.mark.skipif(not PUBLISHED.is_dir(), reason=f"published clips not found at {PUBLISHED}")
 
 

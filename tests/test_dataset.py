@@ -15,7 +15,7 @@ from hmamp.motion.dataset import MotionDataset, clip_features, resample_position
 from hmamp.motion.features import FEATURE_DIM, amp_features
 from hmamp.motion.synthetic import synthetic_clip
 
-PUBLISHED = Path(__file__).resolve().parents[2] / "shared/datasets/hammer_motions"
+from conftest import PUBLISHED_CLIPS as PUBLISHED  # noqa: E402
 
 
 def _clip(name: str, weight: float, offset: float) -> Clip:

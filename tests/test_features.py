@@ -11,7 +11,7 @@ import pytest
 from hmamp.motion.clip import ANGLE_COLUMNS, authors_angles, load_clip
 from hmamp.motion.features import FEATURE_DIM, FEATURE_ROLES, amp_features, strike_plane_rotation
 
-PUBLISHED = Path(__file__).resolve().parents[2] / "shared/datasets/hammer_motions"
+from conftest import PUBLISHED_CLIPS as PUBLISHED  # noqa: E402
 needs_published = pytest.mark.skipif(not PUBLISHED.is_dir(), reason=f"published clips not found at {PUBLISHED}")
 
 
