@@ -20,8 +20,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from hmamp.fileio import atomic_path
 from hmamp.motion.clip import ROLES
+from hmamp.motion.video import video_writer
 
 SUPERSAMPLE = 4  # draw at 4x, shrink with INTER_AREA: anti-aliased, sub-pixel exact markers
 MARKER_RADIUS = 5.0  # px (at output size)
@@ -152,27 +152,6 @@ def render_frame(kp: np.ndarray, size: tuple[int, int], occluder: tuple[np.ndarr
     return cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA)
 
 
-def write_video(path: str | Path, frames: list[np.ndarray], fps: float) -> None:
-    """Write BGR frames as an H.264 MP4 (near-lossless, like a good phone video), atomically."""
-    import imageio_ffmpeg
-
-    h, w = frames[0].shape[:2]
-    dest = Path(path)
-    with atomic_path(dest) as tmp:
-        out = tmp.with_name(tmp.stem + ".mp4")  # ffmpeg picks the container by extension
-        try:
-            writer = imageio_ffmpeg.write_frames(str(out), (w, h), fps=fps, codec="libx264", quality=None,
-                                                 output_params=["-crf", "12", "-preset", "fast"],
-                                                 macro_block_size=1, ffmpeg_log_level="error")
-            writer.send(None)
-            for f in frames:
-                writer.send(np.ascontiguousarray(f[:, :, ::-1]))
-            writer.close()
-            out.replace(tmp)
-        finally:
-            out.unlink(missing_ok=True)
-
-
 def render_video(path: str | Path, *, size: tuple[int, int] = (320, 240), num_frames: int = 48,
                  fps: float = 60.0, facing: str = "right", occlude: tuple[int, ...] | range = (),
                  geometry: ArmGeometry | None = None) -> SyntheticVideo:
@@ -183,15 +162,14 @@ def render_video(path: str | Path, *, size: tuple[int, int] = (320, 240), num_fr
     kp = keypoint_paths(num_frames, size, facing, geometry)
     occ = np.zeros((num_frames, len(ROLES)), bool)
     pad = MARKER_RADIUS + 3.0
-    frames = []
     occ_frames = tuple(sorted(int(i) for i in occlude if 0 <= i < num_frames))
-    for t in range(num_frames):
-        panel = None
-        if t in occ_frames:
-            head = kp[t, 6:8]
-            panel = (head.min(0) - pad, head.max(0) + pad)
-            inside = np.all((kp[t] >= panel[0] - MARKER_RADIUS) & (kp[t] <= panel[1] + MARKER_RADIUS), axis=1)
-            occ[t] = inside
-        frames.append(render_frame(kp[t], size, panel))
-    write_video(path, frames, fps)
+    with video_writer(path, size, fps) as send:
+        for t in range(num_frames):
+            panel = None
+            if t in occ_frames:
+                head = kp[t, 6:8]
+                panel = (head.min(0) - pad, head.max(0) + pad)
+                inside = np.all((kp[t] >= panel[0] - MARKER_RADIUS) & (kp[t] <= panel[1] + MARKER_RADIUS), axis=1)
+                occ[t] = inside
+            send(render_frame(kp[t], size, panel))
     return SyntheticVideo(Path(path), fps, size, kp, occ, occ_frames)

@@ -5,7 +5,9 @@ A point is *tracked* in a frame when LK converges, tracking the found point back
 cross-correlation) and the point is inside the frame. Otherwise it is *lost* in that frame. A lost
 point is looked for again in every later frame, starting from its last good frame: points of a
 rigid group (the tool) predict where a lost member went from the members still tracked (a 2-D
-similarity transform), other points from where they were last seen.
+similarity transform), other points from where they were last seen. Each frame tries a few
+starting guesses (last position, constant-acceleration prediction, rigid-group prediction) at a
+fine and a coarse pyramid and keeps the accepted result with the smallest forward–backward error.
 
 :func:`fill_gaps` then interpolates short gaps and refuses long ones.
 """
@@ -27,6 +29,7 @@ class TrackerParams:
     levels: int = 3  # pyramid levels above the full image
     fb_threshold: float = 1.0  # px, forward–backward disagreement that counts as lost
     ncc_threshold: float = 0.5  # patch similarity to the last good patch, below = lost
+    reacquire_ncc: float = 0.85  # stricter similarity to take a lost point back
     min_texture: float = 1e-3  # smallest eigenvalue of the patch structure tensor (grey levels / 255)^2
     iterations: int = 40
     predict_acceleration: bool = True
@@ -90,17 +93,13 @@ class PointTracker:
                 raise UserError(f"point {name!r} at ({q[0]:g}, {q[1]:g}) is outside the {w}x{h} frame", where)
             if patch_texture(gray, q, self.p.window) < self.p.min_texture:
                 raise UserError(f"nothing to track at point {name!r} ({q[0]:g}, {q[1]:g}): the image is flat "
-                                "there; mark a textured spot (a marker, an edge corner)", where)
+                                "there (no person, tool or marker?); mark a textured spot", where)
         self.group_of = {i: list(g) for g in groups for i in g}
         self.t = 0
         self.history = [pts.copy()]  # positions per frame (NaN where lost)
         self.ref_gray = [gray] * len(pts)  # last frame where each point was tracked
         self.ref_t = np.zeros(len(pts), int)
         self.ref_pts = pts.copy()
-
-    @property
-    def last(self) -> np.ndarray:
-        return self.history[-1]
 
     def _lk(self, src_gray: np.ndarray, dst_gray: np.ndarray, src: np.ndarray, guess: np.ndarray,
             levels: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -120,7 +119,9 @@ class PointTracker:
         inside = r <= q[0] <= w - 1 - r and r <= q[1] <= h - 1 - r
         if not (ok and inside and fb <= self.p.fb_threshold):
             return False
-        return ncc(self.ref_gray[i], self.ref_pts[i], gray, q, self.p.window) >= self.p.ncc_threshold
+        # a point lost for a while may lock onto a look-alike (an occluder's corner): be stricter
+        need = self.p.ncc_threshold if self.ref_t[i] == self.t - 1 else self.p.reacquire_ncc
+        return ncc(self.ref_gray[i], self.ref_pts[i], gray, q, self.p.window) >= need
 
     def _search(self, idx: list[int], gray: np.ndarray, guesses: list[np.ndarray],
                 found: dict[int, tuple[np.ndarray, float]]) -> None:

@@ -1,0 +1,354 @@
+"""Video -> body pose + tool tracking -> retargeted reference clip (SPEC section 1).
+
+The body comes from a :class:`PoseDetector`: :class:`PointsPoseDetector` follows hip, shoulder,
+elbow and wrist marked on the first frame (markers on the joints, no model needed);
+:class:`MediaPipePoseDetector` runs MediaPipe's Pose Landmarker (BlazePose) on every frame. The
+four tool points (grasp, handle, mid, function) are marked on the first frame and followed by the
+Lucas–Kanade tracker of :mod:`hmamp.motion.tracking`. :func:`extract` joins them, fills short
+gaps and hands the image keypoints to :func:`hmamp.motion.retarget.retarget`.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterator, Protocol, Sequence
+
+import cv2
+import numpy as np
+
+from hmamp.errors import UserError
+from hmamp.fileio import atomic_path
+from hmamp.motion.clip import ROLES, Clip
+from hmamp.motion.retarget import retarget
+from hmamp.motion.tracking import PointTracker, TrackerParams, fill_gaps, frames_text, lost_runs
+from hmamp.progress import bar
+
+BODY_ROLES = ("hip", "shoulder", "elbow", "wrist", "hand")
+MARKED_BODY_ROLES = BODY_ROLES[:4]  # what --body-points marks
+TOOL_ROLES = ROLES[4:]  # grasp, handle, mid, function
+POSE_MODEL_ENV = "HMAMP_POSE_MODEL"
+POSE_MODEL_HELP = ("download pose_landmarker_full.task (or _heavy) from Google's MediaPipe Pose Landmarker "
+                   "models page (ai.google.dev/edge/mediapipe/solutions/vision/pose_landmarker#models) and "
+                   f"pass --pose-model PATH or set {POSE_MODEL_ENV}")
+# MediaPipe Pose landmark indices per side: hip, shoulder, elbow, wrist, index finger (the hand).
+MEDIAPIPE_LANDMARKS = {"left": (23, 11, 13, 15, 19), "right": (24, 12, 14, 16, 20)}
+
+
+def parse_points(text: str, names: Sequence[str], option: str) -> np.ndarray:
+    """``"x,y;x,y;..."`` -> ``(len(names), 2)`` px; a malformed string is a UserError."""
+    parts = [p.strip() for p in str(text).strip().strip(";").split(";")]
+    if len(parts) != len(names):
+        raise UserError(f"expected {len(names)} points 'x,y' separated by ';' ({', '.join(names)}), "
+                        f"got {len(parts)}", option)
+    out = np.empty((len(names), 2))
+    for i, (part, name) in enumerate(zip(parts, names)):
+        m = re.fullmatch(r"\s*([-+]?\d+(?:\.\d*)?|[-+]?\.\d+)\s*,\s*([-+]?\d+(?:\.\d*)?|[-+]?\.\d+)\s*", part)
+        if m is None:
+            raise UserError(f"point {i + 1} ({name}) must be 'x,y' in pixels, got {part!r}", option)
+        out[i] = float(m.group(1)), float(m.group(2))
+    return out
+
+
+@dataclass
+class VideoInfo:
+    path: Path
+    fps: float
+    size: tuple[int, int]  # (width, height) px
+    frame_count: int  # as the container says (may be approximate)
+
+
+def open_video(path: str | Path, fps: float | None = None) -> VideoInfo:
+    """Check that ``path`` is a readable video with at least one frame."""
+    p = Path(path)
+    if not p.is_file():
+        raise UserError("video file not found", str(p))
+    cap = cv2.VideoCapture(str(p))
+    try:
+        if not cap.isOpened():
+            raise UserError("cannot read the video (unknown format or damaged file)", str(p))
+        ok, frame = cap.read()
+        if not ok or frame is None:
+            raise UserError("the video has no frames", str(p))
+        rate = fps or float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
+        if not (np.isfinite(rate) and 1.0 <= rate <= 2000.0):
+            raise UserError(f"the video does not say its frame rate ({rate:g}); give --fps", str(p))
+        count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+        return VideoInfo(p, rate, (frame.shape[1], frame.shape[0]), max(count, 1))
+    finally:
+        cap.release()
+
+
+def iter_frames(path: str | Path) -> Iterator[np.ndarray]:
+    """The video's frames, BGR uint8, one at a time."""
+    cap = cv2.VideoCapture(str(path))
+    try:
+        while True:
+            ok, frame = cap.read()
+            if not ok:
+                return
+            yield frame
+    finally:
+        cap.release()
+
+
+@dataclass
+class PoseFrame:
+    """Body keypoints of one frame, per candidate side (``sides``), in ``BODY_ROLES`` order."""
+
+    sides: tuple[str, ...]
+    image_xy: np.ndarray  # (S, 5, 2) px
+    visibility: np.ndarray  # (S, 5) in [0, 1]; 0 = not found
+    world_xyz: np.ndarray | None = None  # (S, 5, 3) m, MediaPipe's hip-centred world frame
+
+
+class PoseDetector(Protocol):
+    """Finds the tool arm in each frame of a video, frames given in order."""
+
+    sides: tuple[str, ...]
+
+    def detect(self, frame: np.ndarray, timestamp_ms: int) -> PoseFrame | None:
+        """Body keypoints in ``frame`` (BGR), or None if no person is found."""
+        ...
+
+    def close(self) -> None: ...
+
+
+class PointsPoseDetector:
+    """Hip, shoulder, elbow and wrist marked on the first frame and tracked (Lucas–Kanade).
+
+    For videos with markers on the joints; needs no model. The hand is not marked (visibility 0).
+    """
+
+    sides = ("marked",)
+
+    def __init__(self, body_points: np.ndarray, params: TrackerParams | None = None, where: str = "--body-points") -> None:
+        self.points = np.asarray(body_points, dtype=np.float64).reshape(len(MARKED_BODY_ROLES), 2)
+        self.params = params
+        self.where = where
+        self.tracker: PointTracker | None = None
+
+    def detect(self, frame: np.ndarray, timestamp_ms: int) -> PoseFrame | None:
+        if self.tracker is None:
+            self.tracker = PointTracker(frame, self.points, MARKED_BODY_ROLES, params=self.params, where=self.where)
+            pts = self.points
+        else:
+            pts, _ = self.tracker.update(frame)
+        xy = np.full((1, len(BODY_ROLES), 2), np.nan)
+        xy[0, :4] = pts
+        vis = np.zeros((1, len(BODY_ROLES)))
+        vis[0, :4] = np.isfinite(pts).all(axis=1)
+        return PoseFrame(self.sides, xy, vis)
+
+    def close(self) -> None:
+        self.tracker = None
+
+
+def resolve_pose_model(path: str | os.PathLike | None) -> Path:
+    """The Pose Landmarker model file: ``path``, else $HMAMP_POSE_MODEL; never downloaded."""
+    chosen = path or os.environ.get(POSE_MODEL_ENV)
+    where = "--pose-model" if path else POSE_MODEL_ENV
+    if not chosen:
+        raise UserError(f"no MediaPipe pose model given: {POSE_MODEL_HELP}", "--pose-model")
+    p = Path(chosen)
+    if not p.is_file():
+        raise UserError(f"pose model file not found: {POSE_MODEL_HELP}", f"{where}={p}")
+    return p
+
+
+class MediaPipePoseDetector:
+    """MediaPipe Pose Landmarker (BlazePose), VIDEO running mode, one person.
+
+    Returns both arms (``sides = ("right", "left")``, the person's own right and left); the tool
+    arm is chosen afterwards (:func:`choose_side`).
+    """
+
+    sides = ("right", "left")
+
+    def __init__(self, model_path: str | os.PathLike | None, min_confidence: float = 0.5) -> None:
+        model = resolve_pose_model(model_path)
+        try:
+            import mediapipe as mp
+            from mediapipe.tasks.python import BaseOptions, vision
+        except ImportError:
+            raise UserError("the mediapipe pose detector needs the mediapipe package: "
+                            "pip install 'hmamp[mediapipe]'", "--pose mediapipe") from None
+        self._mp = mp
+        options = vision.PoseLandmarkerOptions(
+            base_options=BaseOptions(model_asset_path=str(model)),
+            running_mode=vision.RunningMode.VIDEO,
+            num_poses=1,
+            min_pose_detection_confidence=min_confidence,
+            min_pose_presence_confidence=min_confidence,
+            min_tracking_confidence=min_confidence,
+        )
+        try:
+            self._landmarker = vision.PoseLandmarker.create_from_options(options)
+        except (RuntimeError, ValueError) as e:
+            raise UserError(f"cannot load the pose model: {e}", str(model)) from None
+        self._last_ms = -1
+
+    def detect(self, frame: np.ndarray, timestamp_ms: int) -> PoseFrame | None:
+        mp = self._mp
+        ts = max(int(timestamp_ms), self._last_ms + 1)  # VIDEO mode needs increasing timestamps
+        self._last_ms = ts
+        rgb = np.ascontiguousarray(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
+        result = self._landmarker.detect_for_video(mp.Image(image_format=mp.ImageFormat.SRGB, data=rgb), ts)
+        if not result.pose_landmarks:
+            return None
+        h, w = frame.shape[:2]
+        marks = result.pose_landmarks[0]
+        world = result.pose_world_landmarks[0] if result.pose_world_landmarks else None
+        xy = np.empty((2, len(BODY_ROLES), 2))
+        vis = np.empty((2, len(BODY_ROLES)))
+        wxyz = np.full((2, len(BODY_ROLES), 3), np.nan)
+        for s, side in enumerate(self.sides):
+            for k, idx in enumerate(MEDIAPIPE_LANDMARKS[side]):
+                m = marks[idx]
+                xy[s, k] = m.x * w, m.y * h
+                vis[s, k] = float(m.visibility if m.visibility is not None else 1.0)
+                if world is not None:
+                    wxyz[s, k] = world[idx].x, world[idx].y, world[idx].z
+        return PoseFrame(self.sides, xy, vis, wxyz if world is not None else None)
+
+    def close(self) -> None:
+        self._landmarker.close()
+
+
+def choose_side(poses: Sequence[PoseFrame | None], arm: str) -> int:
+    """Index into ``sides`` of the tool arm: as asked, or (``auto``) the best-seen arm
+    (mean visibility of shoulder, elbow, wrist and hand over the frames)."""
+    found = [p for p in poses if p is not None]
+    sides = found[0].sides
+    if len(sides) == 1:
+        return 0
+    if arm in sides:
+        return sides.index(arm)
+    vis = np.mean([p.visibility[:, 1:] for p in found], axis=(0, 2))
+    return int(np.argmax(vis))
+
+
+@dataclass
+class Extraction:
+    """What :func:`extract` found: the clip, the image tracks and a JSON-able report."""
+
+    clip: Clip
+    keypoints_px: np.ndarray  # (T, 8, 2) tracked px before filling, NaN where lost, ROLES order, all frames
+    filled_px: np.ndarray  # (T', 8, 2) after gap filling, frames [kept[0], kept[1])
+    kept: tuple[int, int]
+    report: dict = field(default_factory=dict)
+
+
+def extract(video: str | Path, tool_points: np.ndarray, detector: PoseDetector, *, arm: str = "auto",
+            name: str | None = None, max_gap: int = 5, min_visibility: float = 0.5, fps: float | None = None,
+            smooth_window: int = 7, crop: bool = True, params: TrackerParams | None = None,
+            progress: bool = True) -> Extraction:
+    """Run pose detection and tool tracking over ``video`` and retarget the result to a clip."""
+    info = open_video(video, fps)
+    where = str(info.path)
+    tool = np.asarray(tool_points, dtype=np.float64).reshape(len(TOOL_ROLES), 2)
+    w, h = info.size
+    for role, (x, y) in zip(TOOL_ROLES, tool):
+        if not (0 <= x <= w - 1 and 0 <= y <= h - 1):
+            raise UserError(f"tool point {role!r} ({x:g}, {y:g}) is outside the {w}x{h} frame", "--tool-points")
+    frames = iter_frames(info.path)
+    first = next(frames)
+    tracker = PointTracker(first, tool, TOOL_ROLES, groups=[list(range(4))], params=params, where="--tool-points")
+    tool_track = [tool.copy()]
+    poses = [detector.detect(first, 0)]  # a bad first frame fails before the progress bar starts
+    try:
+        with bar(info.frame_count, "tracking", unit="frame", disable=not progress) as pbar:
+            pbar.update(1)
+            for t, frame in enumerate(frames, start=1):
+                tool_track.append(tracker.update(frame)[0])
+                poses.append(detector.detect(frame, int(round(1000.0 * t / info.fps))))
+                pbar.update(1)
+    finally:
+        frames.close()
+        detector.close()
+    if not any(p is not None for p in poses):
+        raise UserError("no person found in any frame", where)
+    side = choose_side(poses, arm)
+    side_name = next(p for p in poses if p is not None).sides[side]
+    body = np.full((len(poses), 4, 2), np.nan)
+    for t, p in enumerate(poses):
+        if p is not None:
+            seen = p.visibility[side, :4] >= min_visibility
+            body[t, seen] = p.image_xy[side, :4][seen]
+    kp = np.concatenate([body, np.array(tool_track)], axis=1)
+    lost = ~np.isfinite(kp).all(axis=-1)
+    filled, gaps = fill_gaps(kp, ROLES, max_gap, where=where)
+    clip, summary = retarget(filled, info.fps, name or info.path.stem, info.size, smooth_window, crop, where=where)
+    a, b = summary["crop"]
+    summary["crop"] = [gaps.start + a, gaps.start + b]
+    report = {
+        "video": where, "frames": len(poses), "fps": info.fps, "image_size": list(info.size),
+        "pose": type(detector).__name__, "side": side_name,
+        "lost_frames": {r: frames_text(lost_runs(lost[:, i])) for i, r in enumerate(ROLES) if lost[:, i].any()},
+        "interpolated": {k: frames_text(v) for k, v in gaps.interpolated.items()},
+        "kept_after_gaps": [gaps.start, gaps.stop],
+        "clip_frames": clip.num_frames, "clip_duration_s": clip.duration, **summary,
+    }
+    return Extraction(clip, kp, filled, (gaps.start, gaps.stop), report)
+
+
+SKELETON = ((0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (5, 6), (6, 7))
+COLOURS = {"body": (60, 200, 60), "tool": (40, 160, 255), "lost": (0, 0, 255)}
+
+
+def draw_overlay(frame: np.ndarray, kp: np.ndarray, lost: np.ndarray, label: str = "") -> np.ndarray:
+    """``frame`` with the skeleton (hip-shoulder-elbow-wrist) and tool points ``kp (8, 2)`` drawn;
+    points ``lost`` in this frame (interpolated) are red."""
+    img = frame.copy()
+    for a, b in SKELETON:
+        if np.isfinite(kp[[a, b]]).all():
+            colour = COLOURS["body"] if b <= 3 else COLOURS["tool"]
+            cv2.line(img, tuple(np.round(kp[a]).astype(int)), tuple(np.round(kp[b]).astype(int)), colour, 2, cv2.LINE_AA)
+    for i, p in enumerate(kp):
+        if np.isfinite(p).all():
+            colour = COLOURS["lost"] if lost[i] else (COLOURS["body"] if i < 4 else COLOURS["tool"])
+            cv2.circle(img, tuple(np.round(p).astype(int)), 4, colour, -1, cv2.LINE_AA)
+    if label:
+        cv2.putText(img, label, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 2, cv2.LINE_AA)
+        cv2.putText(img, label, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+    return img
+
+
+@contextmanager
+def video_writer(path: str | Path, size: tuple[int, int], fps: float) -> Iterator[Callable[[np.ndarray], None]]:
+    """Yield ``send(frame_bgr)``; frames stream into an H.264 MP4 (near-lossless), written atomically."""
+    import imageio_ffmpeg
+
+    w, h = size
+    with atomic_path(path) as tmp:
+        out = tmp.with_name(tmp.stem + ".mp4")  # ffmpeg picks the container from the extension
+        try:
+            writer = imageio_ffmpeg.write_frames(str(out), (w, h), fps=fps, codec="libx264", quality=None,
+                                                 output_params=["-crf", "12", "-preset", "fast"],
+                                                 macro_block_size=1, ffmpeg_log_level="error")
+            writer.send(None)
+            try:
+                yield lambda frame: writer.send(np.ascontiguousarray(frame[:, :, ::-1]))
+            finally:
+                writer.close()
+            out.replace(tmp)
+        finally:
+            out.unlink(missing_ok=True)
+
+
+def write_overlay(video: str | Path, out: str | Path, result: Extraction, fps: float, progress: bool = True) -> None:
+    """An MP4 of the video with the extracted keypoints drawn on every frame (atomic write)."""
+    a, b = result.kept
+    c0, c1 = result.report["crop"]
+    lost = ~np.isfinite(result.keypoints_px).all(axis=-1)
+    size = tuple(result.report["image_size"])
+    with bar(result.report["frames"], "overlay", unit="frame", disable=not progress) as pbar, \
+            video_writer(out, size, fps) as send:
+        for t, frame in enumerate(iter_frames(video)):
+            kp = result.filled_px[t - a] if a <= t < b else result.keypoints_px[t]
+            state = "clip" if c0 <= t < c1 else "cut"
+            send(draw_overlay(frame, kp, lost[t], f"frame {t} ({state})"))
+            pbar.update(1)

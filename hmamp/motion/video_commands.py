@@ -1,0 +1,81 @@
+"""``hmamp motion extract``: a video of a person hammering -> a reference clip."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from hmamp.errors import UserError
+
+
+def register(gsub: argparse._SubParsersAction) -> None:
+    p = gsub.add_parser(
+        "extract", help="turn a side-view video of a person using a tool into a reference clip",
+        description="Track the tool arm (pose) and four tool points through VIDEO, retarget them to the "
+                    "Kinova Gen3 by direct mapping and write a clip in the authors' *_IMG2ARM.json format.")
+    p.add_argument("video", metavar="VIDEO", help="video file (side view, the strike in the image plane)")
+    p.add_argument("--tool-points", required=True, metavar="'x,y;x,y;x,y;x,y'",
+                   help="tool points on the first frame, px: grasp; handle; mid (handle meets head); function (striking face)")
+    p.add_argument("--pose", choices=("points", "mediapipe"), default="points",
+                   help="body keypoints: 'points' tracks --body-points; 'mediapipe' runs the Pose Landmarker (default: points)")
+    p.add_argument("--body-points", metavar="'x,y;x,y;x,y;x,y'",
+                   help="with --pose points: hip; shoulder; elbow; wrist of the tool arm on the first frame, px")
+    p.add_argument("--pose-model", metavar="PATH",
+                   help="with --pose mediapipe: pose_landmarker_*.task file (default: $HMAMP_POSE_MODEL)")
+    p.add_argument("--arm", choices=("right", "left", "auto"), default="auto",
+                   help="the person's tool arm for --pose mediapipe; auto = the better-seen arm (default)")
+    p.add_argument("--out", metavar="PATH", help="clip file to write (default: <VIDEO stem>_IMG2ARM.json)")
+    p.add_argument("--overlay", metavar="PATH", help="also write an MP4 with the keypoints drawn on the frames")
+    p.add_argument("--name", help="clip Name (default: the video's file stem)")
+    p.add_argument("--weight", type=float, default=1.0, help="clip MotionWeight (default: 1)")
+    p.add_argument("--max-gap", type=int, default=5, metavar="FRAMES",
+                   help="longest tracking gap that is interpolated; longer gaps stop with an error (default: 5)")
+    p.add_argument("--fps", type=float, help="frame rate, if the video does not say it")
+    p.add_argument("--no-crop", action="store_true", help="keep all frames (no cropping by the tool's speed)")
+    p.add_argument("--json", metavar="PATH", help="write the extraction report (lost frames, crop, scale) as JSON")
+    p.set_defaults(func=run_extract)
+
+
+def run_extract(args: argparse.Namespace) -> int:
+    try:
+        from hmamp.motion import video as vid
+    except ImportError as e:
+        if e.name != "cv2":
+            raise
+        raise UserError("video extraction needs OpenCV: pip install 'hmamp[video]'", "hmamp motion extract") from None
+    from hmamp.fileio import write_json
+    from hmamp.motion.clip import save_clip
+
+    if args.max_gap < 0:
+        raise UserError(f"must be >= 0, got {args.max_gap}", "--max-gap")
+    tool = vid.parse_points(args.tool_points, vid.TOOL_ROLES, "--tool-points")
+    if args.pose == "points":
+        if args.body_points is None:
+            raise UserError("--pose points needs --body-points 'x,y;x,y;x,y;x,y' (hip; shoulder; elbow; wrist)",
+                            "--body-points")
+        body = vid.parse_points(args.body_points, vid.MARKED_BODY_ROLES, "--body-points")
+        info = vid.open_video(args.video, args.fps)
+        w, h = info.size
+        for role, (x, y) in zip(vid.MARKED_BODY_ROLES, body):
+            if not (0 <= x <= w - 1 and 0 <= y <= h - 1):
+                raise UserError(f"body point {role!r} ({x:g}, {y:g}) is outside the {w}x{h} frame", "--body-points")
+        detector = vid.PointsPoseDetector(body)
+    else:
+        detector = vid.MediaPipePoseDetector(args.pose_model)
+    result = vid.extract(args.video, tool, detector, arm=args.arm, name=args.name, max_gap=args.max_gap,
+                         fps=args.fps, crop=not args.no_crop)
+    result.clip.weight = args.weight
+    out = Path(args.out) if args.out else Path(f"{Path(args.video).stem}_IMG2ARM.json")
+    save_clip(result.clip, out)
+    result.report["clip"] = str(out)
+    if args.overlay:
+        vid.write_overlay(args.video, args.overlay, result, result.report["fps"])
+        result.report["overlay"] = args.overlay
+    if args.json:
+        write_json(args.json, result.report)
+    r = result.report
+    lost = "; ".join(f"{k} {v}" for k, v in r["lost_frames"].items()) or "none"
+    print(f"wrote {out}: {r['clip_frames']} frames ({r['clip_duration_s']:.3f} s) from frames "
+          f"{r['crop'][0]}-{r['crop'][1] - 1} of {r['frames']}, scale {1000 * r['mapping']['scale_m_per_px']:.3f} mm/px"
+          f"{', mirrored' if r['mapping']['mirrored'] else ''}; lost frames: {lost}")
+    return 0

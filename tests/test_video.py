@@ -1,0 +1,256 @@
+"""Video -> clip: tracking accuracy, lost-track detection, retargeting, the `motion extract` CLI.
+
+All videos are rendered here (hmamp.motion.synthetic_video) with known keypoint paths.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+
+import numpy as np
+import pytest
+
+from hmamp.cli import main
+from hmamp.errors import UserError
+from hmamp.motion.clip import FEATURE_ROLE_INDEX, ROLES, load_clip
+from hmamp.motion.features import amp_features
+from hmamp.motion.retarget import GEN3_PIVOT_HEIGHT, GEN3_UPPER_ARM, action_span, direct_mapping, point_speed
+from hmamp.motion.synthetic_video import keypoint_paths, render_video
+from hmamp.motion.tracking import fill_gaps, lost_runs, track_frames
+from hmamp.motion.video import (
+    MediaPipePoseDetector,
+    PointsPoseDetector,
+    extract,
+    iter_frames,
+    parse_points,
+    video_writer,
+)
+
+OCCLUDED = tuple(range(30, 33))  # 3 frames: a short gap, interpolated
+
+
+def fmt(points: np.ndarray) -> str:
+    return ";".join(f"{x:.2f},{y:.2f}" for x, y in points)
+
+
+@pytest.fixture(scope="module")
+def videos(tmp_path_factory):
+    d = tmp_path_factory.mktemp("videos")
+    return {
+        "clean": render_video(d / "clean.mp4"),
+        "occluded": render_video(d / "occluded.mp4", occlude=OCCLUDED),
+        "long_gap": render_video(d / "long_gap.mp4", occlude=range(14, 26)),
+        "left": render_video(d / "left.mp4", facing="left"),
+    }
+
+
+def track(video):
+    frames = list(iter_frames(video.path))
+    assert len(frames) == video.num_frames
+    return track_frames(frames, video.keypoints[0], ROLES, groups=[[4, 5, 6, 7]])
+
+
+def test_tool_tracking_error_within_2px_on_clean_frames(videos):
+    v = videos["clean"]
+    r = track(v)
+    assert not r.lost.any()
+    err = np.linalg.norm(r.points - v.keypoints, axis=-1)
+    assert err[:, 4:].max() <= 2.0, err[:, 4:].max()
+    assert err[:, :4].max() <= 2.0
+    # the tool really moves: tracking a still point would not pass
+    assert np.linalg.norm(v.keypoints[:, 7] - v.keypoints[0, 7], axis=-1).max() > 50
+
+
+def test_occluded_frames_are_reported_lost_and_recovered(videos):
+    v = videos["occluded"]
+    r = track(v)
+    assert v.occluded[list(OCCLUDED), 6:].all() and not v.occluded[:, :6].any()
+    assert r.lost[v.occluded].all()  # every hidden point-frame is reported
+    extra = np.argwhere(r.lost & ~v.occluded)  # taking a point back may need one more frame
+    assert all(t == OCCLUDED[-1] + 1 and i in (6, 7) for t, i in extra), extra
+    err = np.linalg.norm(r.points - v.keypoints, axis=-1)[~r.lost]
+    assert err.max() <= 2.0  # and found again after the panel goes
+
+
+def test_fill_gaps_interpolates_short_gaps_and_cuts_the_ends():
+    t = np.arange(20.0)
+    pts = np.stack([np.stack([t, 2 * t], -1), np.stack([-t, t], -1)], axis=1)  # (20, 2, 2) straight lines
+    holey = pts.copy()
+    holey[5:8, 0] = np.nan  # 3-frame gap inside
+    holey[18:, 1] = np.nan  # trailing gap: the clip ends at frame 18
+    filled, rep = fill_gaps(holey, ["a", "b"], max_gap=3)
+    assert (rep.start, rep.stop) == (0, 18)
+    np.testing.assert_allclose(filled, pts[:18])
+    assert rep.interpolated == {"a": [(5, 7)]} and rep.cut == {"b": [(18, 19)]}
+    assert lost_runs(np.array([0, 1, 1, 0, 1], bool)) == [(1, 2), (4, 4)]
+
+
+def test_fill_gaps_refuses_long_gaps_and_early_loss():
+    pts = np.zeros((30, 1, 2))
+    pts[10:20, 0] = np.nan
+    with pytest.raises(UserError, match=r"'tip' lost for more than 5 frames in frames 10-19"):
+        fill_gaps(pts, ["tip"], max_gap=5)
+    pts = np.zeros((30, 1, 2))
+    pts[2:, 0] = np.nan  # lost right after the first frame: nothing was tracked
+    with pytest.raises(UserError, match="too few frames tracked"):
+        fill_gaps(pts, ["tip"], max_gap=5)
+
+
+def test_parse_points():
+    np.testing.assert_allclose(parse_points(" 1,2; 3.5 ,4;", ["a", "b"], "--p"), [[1, 2], [3.5, 4]])
+    for bad in ("1,2", "1,2;3", "1,2;x,4", "1;2;3"):
+        with pytest.raises(UserError, match=r"\(--p\)$"):
+            parse_points(bad, ["a", "b"], "--p")
+
+
+def test_direct_mapping_scale_pivot_and_mirroring():
+    right = keypoint_paths(48, facing="right")
+    left = keypoint_paths(48, facing="left")
+    m_right, m_left = direct_mapping(right), direct_mapping(left)
+    assert not m_right.mirrored and m_left.mirrored
+    a, b = m_right.apply(right), m_left.apply(left)
+    np.testing.assert_allclose(a, b, atol=1e-9)  # a person facing left gives the same clip
+    upper = np.linalg.norm(a[:, 2] - a[:, 1], axis=-1)
+    assert np.median(upper) == pytest.approx(GEN3_UPPER_ARM)
+    np.testing.assert_allclose(a[:, 0], [[0.0, 0.0, GEN3_PIVOT_HEIGHT]] * 48, atol=1e-12)
+    assert (a[..., 1] == 0).all()
+    assert (a[:, 7, 0] > a[:, 1, 0]).mean() > 0.5  # the head is in front (+x) of the shoulder
+    wind_up = int(np.argmax(a[:, 7, 2]))
+    assert a[wind_up, 7, 2] > a[0, 7, 2] + 0.3  # image y down -> robot z up: the wind-up rises
+
+
+def test_action_span_drops_still_frames():
+    path = np.zeros((40, 2))
+    path[10:30, 0] = np.linspace(0, 100, 20)
+    path[30:, 0] = 100
+    assert action_span(point_speed(path, 60.0), pad=2) == (8, 32)  # moving in frames 10-29
+
+
+@pytest.mark.parametrize("which", ["clean", "left"])
+def test_retargeted_features_match_ground_truth(videos, which):
+    v = videos[which]
+    res = extract(v.path, v.keypoints[0, 4:], PointsPoseDetector(v.keypoints[0, :4]), progress=False)
+    a, b = res.report["crop"]
+    assert 0 < a and b < v.num_frames  # the still lead-in and tail are cut
+    gt = v.keypoints[a:b]
+    f_gt = amp_features(direct_mapping(gt).apply(gt)[:, FEATURE_ROLE_INDEX])
+    f = amp_features(res.clip.feature_keypoints())
+    for sl in (slice(0, 3), slice(3, 6), slice(6, 9), slice(11, 14)):  # unit directions
+        err = np.degrees(np.arccos(np.clip((f[:, sl] * f_gt[:, sl]).sum(-1), -1, 1)))
+        assert err.max() < 3.0, (sl, err.max())
+    assert np.degrees(np.abs(f[:, 9:11] - f_gt[:, 9:11])).max() < 3.0  # elbow, wrist angles
+    assert res.report["mapping"]["mirrored"] == (which == "left")
+
+
+def test_extract_cli_end_to_end(videos, tmp_path, capsys):
+    v = videos["occluded"]
+    out, report, overlay = tmp_path / "clip.json", tmp_path / "report.json", tmp_path / "overlay.mp4"
+    rc = main(["motion", "extract", str(v.path), "--tool-points", fmt(v.keypoints[0, 4:]),
+               "--pose", "points", "--body-points", fmt(v.keypoints[0, :4]), "--out", str(out),
+               "--overlay", str(overlay), "--name", "SYNTH_1", "--json", str(report)])
+    assert rc == 0, capsys.readouterr().err
+    clip = load_clip(out)
+    assert clip.name == "SYNTH_1" and clip.frame_duration == pytest.approx(1 / 60)
+    assert 20 <= clip.num_frames < v.num_frames and clip.image_size == (320, 240)
+    rep = json.loads(report.read_text())
+    assert set(rep["lost_frames"]) == {"mid", "function"}
+    assert rep["lost_frames"]["function"] == "30-32" and rep["lost_frames"]["mid"] in ("30-32", "30-33")
+    assert rep["interpolated"] == rep["lost_frames"]
+    assert sum(1 for _ in iter_frames(overlay)) == v.num_frames
+    if importlib.util.find_spec("hmamp.motion.clip_commands") is not None:
+        assert main(["motion", "inspect", str(out)]) == 0
+
+
+def run_error(argv, capsys) -> str:
+    rc = main(argv)
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    lines = [ln for ln in err.splitlines() if ln.strip()]  # a progress bar may precede the error
+    assert lines[-1].startswith("hmamp: error: ") and sum("error" in ln for ln in lines) == 1, err
+    return lines[-1]
+
+
+def test_cli_errors(videos, tmp_path, capsys):
+    v = videos["clean"]
+    tool, body = fmt(v.keypoints[0, 4:]), fmt(v.keypoints[0, :4])
+    ok = ["--tool-points", tool, "--body-points", body, "--out", str(tmp_path / "c.json")]
+    garbage = tmp_path / "garbage.mp4"
+    garbage.write_text("not a video")
+    empty = tmp_path / "empty.mp4"
+    empty.write_bytes(b"")
+    for bad in (garbage, empty):
+        line = run_error(["motion", "extract", str(bad), *ok], capsys)
+        assert "cannot read the video" in line or "no frames" in line
+    assert "not found" in run_error(["motion", "extract", str(tmp_path / "none.mp4"), *ok], capsys)
+    assert "outside the 320x240 frame" in run_error(
+        ["motion", "extract", str(v.path), "--tool-points", "10,10;20,20;30,30;400,30", "--body-points", body], capsys)
+    assert "expected 4 points" in run_error(
+        ["motion", "extract", str(v.path), "--tool-points", "10,10;20,20", "--body-points", body], capsys)
+    assert "must be 'x,y'" in run_error(
+        ["motion", "extract", str(v.path), "--tool-points", "10,10;20,20;a,b;3,3", "--body-points", body], capsys)
+    assert "needs --body-points" in run_error(["motion", "extract", str(v.path), "--tool-points", tool], capsys)
+    # body points on the bare wall: no person there
+    wall = fmt(np.array([[250, 40], [260, 40], [270, 40], [280, 40]]))
+    assert "nothing to track at point 'hip'" in run_error(
+        ["motion", "extract", str(v.path), "--tool-points", tool, "--body-points", wall], capsys)
+    g = videos["long_gap"]
+    line = run_error(["motion", "extract", str(g.path), "--tool-points", fmt(g.keypoints[0, 4:]),
+                      "--body-points", fmt(g.keypoints[0, :4]), "--out", str(tmp_path / "g.json")], capsys)
+    assert "'mid' lost for more than 5 frames in frames 14-25" in line
+    assert not (tmp_path / "g.json").exists() and not (tmp_path / "c.json").exists()
+
+
+def test_video_with_no_person(tmp_path, capsys):
+    blank = tmp_path / "blank.mp4"
+    with video_writer(blank, (320, 240), 30.0) as send:
+        for _ in range(10):
+            send(np.full((240, 320, 3), 128, np.uint8))
+    line = run_error(["motion", "extract", str(blank), "--tool-points", "10,10;20,20;30,30;40,40",
+                      "--body-points", "50,50;60,60;70,70;80,80"], capsys)
+    assert "nothing to track" in line and "no person" in line
+
+
+def test_mediapipe_missing_model_error(videos, monkeypatch, capsys):
+    monkeypatch.delenv("HMAMP_POSE_MODEL", raising=False)
+    v = videos["clean"]
+    line = run_error(["motion", "extract", str(v.path), "--tool-points", fmt(v.keypoints[0, 4:]),
+                      "--pose", "mediapipe"], capsys)
+    assert "pose_landmarker_full.task" in line and "--pose-model" in line
+    line = run_error(["motion", "extract", str(v.path), "--tool-points", fmt(v.keypoints[0, 4:]),
+                      "--pose", "mediapipe", "--pose-model", "/nonexistent/pose.task"], capsys)
+    assert "pose model file not found" in line
+
+
+@pytest.mark.skipif(importlib.util.find_spec("mediapipe") is not None, reason="mediapipe is installed")
+def test_mediapipe_not_installed_error(tmp_path, monkeypatch):
+    model = tmp_path / "pose_landmarker_full.task"
+    model.write_bytes(b"\0")
+    monkeypatch.setenv("HMAMP_POSE_MODEL", str(model))
+    with pytest.raises(UserError, match=r"pip install 'hmamp\[mediapipe\]'"):
+        MediaPipePoseDetector(None)
+
+
+MODEL = os.environ.get("HMAMP_POSE_MODEL", "")
+
+
+@pytest.mark.skipif(importlib.util.find_spec("mediapipe") is None, reason="mediapipe not installed (pip install 'hmamp[mediapipe]')")
+@pytest.mark.skipif(not os.path.isfile(MODEL), reason="no pose model: set HMAMP_POSE_MODEL to a pose_landmarker_*.task file")
+def test_mediapipe_detector_on_rendered_video(videos):
+    """The MediaPipe path end to end. BlazePose is trained on people, not drawings: where it finds
+    no one in the rendered arm, the run must end with the one-line 'no person' error."""
+    v = videos["clean"]
+    det = MediaPipePoseDetector(MODEL)
+    frame = next(iter_frames(v.path))
+    pose = det.detect(frame, 0)
+    if pose is not None:
+        assert pose.sides == ("right", "left") and pose.image_xy.shape == (2, 5, 2)
+        assert pose.visibility.shape == (2, 5) and np.isfinite(pose.image_xy).all()
+    det.close()
+    try:
+        res = extract(v.path, v.keypoints[0, 4:], MediaPipePoseDetector(MODEL), progress=False)
+    except UserError as e:
+        assert "no person found" in str(e) or "lost" in str(e)
+    else:
+        assert res.clip.num_frames >= 3 and np.isfinite(res.clip.keypoints).all()
