@@ -39,6 +39,10 @@ class PhysicsBackend(abc.ABC):
         """Set positions, velocities and actuator activations of some envs (time reset to 0)."""
 
     @abc.abstractmethod
+    def set_act(self, env_ids: np.ndarray, act: np.ndarray) -> None:
+        """Overwrite the actuator activations (the servo set points) of some envs."""
+
+    @abc.abstractmethod
     def set_body_pos(self, env_ids: np.ndarray, body: str, pos: np.ndarray) -> None:
         """Move a mocap/world-fixed body per env (the nail block)."""
 

@@ -54,7 +54,7 @@ PAPER_KP = np.array([100.0, 100.0, 100.0, 100.0, 80.0, 70.0, 20.0])  # N*m/rad
 PAPER_KD = np.array([0.3, 0.3, 0.3, 0.3, 0.2, 0.2, 0.1])  # N*m*s/rad
 # Stiff, well-damped gains that track in MuJoCo (CALIBRATION.md): the default.
 TRACKING_KP = np.array([400.0, 400.0, 400.0, 400.0, 150.0, 150.0, 60.0])
-TRACKING_KD = np.array([20.0, 20.0, 20.0, 20.0, 5.0, 5.0, 2.0])
+TRACKING_KD = np.array([40.0, 40.0, 40.0, 40.0, 10.0, 10.0, 4.0])
 
 GRIPPER_MASS = 0.925  # Robotiq 2F-85, kg
 GRIPPER_LENGTH = 0.15  # closed, flange to fingertips, m

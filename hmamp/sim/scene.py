@@ -15,8 +15,9 @@ World frame = robot base frame (z up, the robot faces +x). Choices and their rea
   ``actuatorgravcomp="true"``, so the compensation is part of the motor torque and counts in the
   joint's ``actuatorfrcrange`` (39 N*m joints 1-4, 9 N*m joints 5-7).
 * Motors, three actuators per joint, all clamped together by ``actuatorfrcrange``:
-  ``pd_j*``: PD servo ``kp*(act - q) - kd*qd`` whose set point ``act`` integrates ``ctrl``
-  (a reference velocity), so the reference moves linearly through each control step in C;
+  ``pd_j*``: PD servo ``kp*(act - q) - kd*qd`` (forcerange = torque limit) whose set point
+  ``act`` integrates ``ctrl`` (a reference velocity), so the reference moves linearly through
+  each control step in C;
   ``brake_j*`` + ``governor_j*``: ``ctrl*(-c*qd) + clip(ctrl*c*qd, +-c*vmax)``, with ctrl 1 a
   damper that acts only beyond the joint speed limit, with ctrl 0 off (see :mod:`hmamp.sim.env`).
   (Velocity gains sit in ``gainprm``: MuJoCo reads a positive ``biasprm[2]`` as a damping ratio.)
@@ -64,7 +65,7 @@ NAIL_FRICTIONLOSS = 300.0  # N
 NAIL_DAMPING = 150.0  # N*s/m
 ARMATURE = (0.1, 0.1, 0.1, 0.1, 0.05, 0.05, 0.05)  # kg*m^2
 LINK_RADIUS = (0.045, 0.045, 0.045, 0.045, 0.038, 0.038, 0.038)  # capsule radius, m
-BRAKE_DAMPING = (1000.0, 1000.0, 1000.0, 1000.0, 300.0, 300.0, 300.0)  # N*m*s/rad beyond vmax
+BRAKE_DAMPING = (800.0, 800.0, 800.0, 800.0, 200.0, 200.0, 200.0)  # N*m*s/rad beyond vmax
 HANDLE_LENGTH = 0.30
 HANDLE_MASS = 0.15
 HEAD_MASS = 0.45
@@ -187,7 +188,8 @@ def scene_xml(hammer_quat: np.ndarray | None = None) -> str:
         act = f' actlimited="true" actrange="{_f(j.limit)}"' if j.limit else ""
         actuators.append(
             f'    <general name="pd_{j.name}" joint="{j.name}" dyntype="integrator" gaintype="fixed" gainprm="{kp:g}" '
-            f'biastype="affine" biasprm="0 {-kp:g} {-kd:g}"{act} ctrlrange="-50 50"/>'
+            f'biastype="affine" biasprm="0 {-kp:g} {-kd:g}"{act} ctrlrange="-50 50" '
+            f'forcerange="{-j.effort:g} {j.effort:g}"/>'
         )
     for i, j in enumerate(gen3.JOINTS):
         c = BRAKE_DAMPING[i]
@@ -235,7 +237,7 @@ def scene_xml(hammer_quat: np.ndarray | None = None) -> str:
   <worldbody>
     <light pos="0.5 -1 2" dir="-0.3 0.5 -1" directional="true"/>
     <light pos="0.3 0.5 1.5" dir="0 -0.3 -1"/>
-    <camera name="side" pos="0.45 -1.6 0.25" xyaxes="1 0 0 0 0.16 1"/>
+    <camera name="side" pos="0.4 -2.2 0.4" xyaxes="1 0 0 0 0.12 1"/>
     <geom name="floor" class="env" type="plane" size="3 3 0.1" pos="0 0 -0.75" material="grid"/>
     <geom name="pedestal" class="env" type="cylinder" size="0.08 {(0.75 - 0.001) / 2:.6g}" pos="0 0 {-(0.75 + 0.001) / 2:.6g}" rgba="0.3 0.3 0.3 1"/>
     <geom name="table" class="env" type="box" size="0.45 0.6 0.02" pos="0.65 0 {TABLE_Z - 0.02}" material="table"/>

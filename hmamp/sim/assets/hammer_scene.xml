@@ -22,7 +22,7 @@
   <worldbody>
     <light pos="0.5 -1 2" dir="-0.3 0.5 -1" directional="true"/>
     <light pos="0.3 0.5 1.5" dir="0 -0.3 -1"/>
-    <camera name="side" pos="0.45 -1.6 0.25" xyaxes="1 0 0 0 0.16 1"/>
+    <camera name="side" pos="0.4 -2.2 0.4" xyaxes="1 0 0 0 0.12 1"/>
     <geom name="floor" class="env" type="plane" size="3 3 0.1" pos="0 0 -0.75" material="grid"/>
     <geom name="pedestal" class="env" type="cylinder" size="0.08 0.3745" pos="0 0 -0.3755" rgba="0.3 0.3 0.3 1"/>
     <geom name="table" class="env" type="box" size="0.45 0.6 0.02" pos="0.65 0 -0.22" material="table"/>
@@ -99,27 +99,27 @@
     <exclude body1="base_link" body2="shoulder_link"/>
   </contact>
   <actuator>
-    <general name="pd_joint_1" joint="joint_1" dyntype="integrator" gaintype="fixed" gainprm="400" biastype="affine" biasprm="0 -400 -20" ctrlrange="-50 50"/>
-    <general name="pd_joint_2" joint="joint_2" dyntype="integrator" gaintype="fixed" gainprm="400" biastype="affine" biasprm="0 -400 -20" actlimited="true" actrange="-2.41 2.41" ctrlrange="-50 50"/>
-    <general name="pd_joint_3" joint="joint_3" dyntype="integrator" gaintype="fixed" gainprm="400" biastype="affine" biasprm="0 -400 -20" ctrlrange="-50 50"/>
-    <general name="pd_joint_4" joint="joint_4" dyntype="integrator" gaintype="fixed" gainprm="400" biastype="affine" biasprm="0 -400 -20" actlimited="true" actrange="-2.66 2.66" ctrlrange="-50 50"/>
-    <general name="pd_joint_5" joint="joint_5" dyntype="integrator" gaintype="fixed" gainprm="150" biastype="affine" biasprm="0 -150 -5" ctrlrange="-50 50"/>
-    <general name="pd_joint_6" joint="joint_6" dyntype="integrator" gaintype="fixed" gainprm="150" biastype="affine" biasprm="0 -150 -5" actlimited="true" actrange="-2.23 2.23" ctrlrange="-50 50"/>
-    <general name="pd_joint_7" joint="joint_7" dyntype="integrator" gaintype="fixed" gainprm="60" biastype="affine" biasprm="0 -60 -2" ctrlrange="-50 50"/>
-    <general name="brake_joint_1" joint="joint_1" gaintype="affine" gainprm="0 0 -1000" ctrlrange="0 1"/>
-    <general name="brake_joint_2" joint="joint_2" gaintype="affine" gainprm="0 0 -1000" ctrlrange="0 1"/>
-    <general name="brake_joint_3" joint="joint_3" gaintype="affine" gainprm="0 0 -1000" ctrlrange="0 1"/>
-    <general name="brake_joint_4" joint="joint_4" gaintype="affine" gainprm="0 0 -1000" ctrlrange="0 1"/>
-    <general name="brake_joint_5" joint="joint_5" gaintype="affine" gainprm="0 0 -300" ctrlrange="0 1"/>
-    <general name="brake_joint_6" joint="joint_6" gaintype="affine" gainprm="0 0 -300" ctrlrange="0 1"/>
-    <general name="brake_joint_7" joint="joint_7" gaintype="affine" gainprm="0 0 -300" ctrlrange="0 1"/>
-    <general name="governor_joint_1" joint="joint_1" gaintype="affine" gainprm="0 0 1000" ctrlrange="0 1" forcelimited="true" forcerange="-1396.3 1396.3"/>
-    <general name="governor_joint_2" joint="joint_2" gaintype="affine" gainprm="0 0 1000" ctrlrange="0 1" forcelimited="true" forcerange="-1396.3 1396.3"/>
-    <general name="governor_joint_3" joint="joint_3" gaintype="affine" gainprm="0 0 1000" ctrlrange="0 1" forcelimited="true" forcerange="-1396.3 1396.3"/>
-    <general name="governor_joint_4" joint="joint_4" gaintype="affine" gainprm="0 0 1000" ctrlrange="0 1" forcelimited="true" forcerange="-1396.3 1396.3"/>
-    <general name="governor_joint_5" joint="joint_5" gaintype="affine" gainprm="0 0 300" ctrlrange="0 1" forcelimited="true" forcerange="-366.54 366.54"/>
-    <general name="governor_joint_6" joint="joint_6" gaintype="affine" gainprm="0 0 300" ctrlrange="0 1" forcelimited="true" forcerange="-366.54 366.54"/>
-    <general name="governor_joint_7" joint="joint_7" gaintype="affine" gainprm="0 0 300" ctrlrange="0 1" forcelimited="true" forcerange="-366.54 366.54"/>
+    <general name="pd_joint_1" joint="joint_1" dyntype="integrator" gaintype="fixed" gainprm="400" biastype="affine" biasprm="0 -400 -40" ctrlrange="-50 50" forcerange="-39 39"/>
+    <general name="pd_joint_2" joint="joint_2" dyntype="integrator" gaintype="fixed" gainprm="400" biastype="affine" biasprm="0 -400 -40" actlimited="true" actrange="-2.41 2.41" ctrlrange="-50 50" forcerange="-39 39"/>
+    <general name="pd_joint_3" joint="joint_3" dyntype="integrator" gaintype="fixed" gainprm="400" biastype="affine" biasprm="0 -400 -40" ctrlrange="-50 50" forcerange="-39 39"/>
+    <general name="pd_joint_4" joint="joint_4" dyntype="integrator" gaintype="fixed" gainprm="400" biastype="affine" biasprm="0 -400 -40" actlimited="true" actrange="-2.66 2.66" ctrlrange="-50 50" forcerange="-39 39"/>
+    <general name="pd_joint_5" joint="joint_5" dyntype="integrator" gaintype="fixed" gainprm="150" biastype="affine" biasprm="0 -150 -10" ctrlrange="-50 50" forcerange="-9 9"/>
+    <general name="pd_joint_6" joint="joint_6" dyntype="integrator" gaintype="fixed" gainprm="150" biastype="affine" biasprm="0 -150 -10" actlimited="true" actrange="-2.23 2.23" ctrlrange="-50 50" forcerange="-9 9"/>
+    <general name="pd_joint_7" joint="joint_7" dyntype="integrator" gaintype="fixed" gainprm="60" biastype="affine" biasprm="0 -60 -4" ctrlrange="-50 50" forcerange="-9 9"/>
+    <general name="brake_joint_1" joint="joint_1" gaintype="affine" gainprm="0 0 -800" ctrlrange="0 1"/>
+    <general name="brake_joint_2" joint="joint_2" gaintype="affine" gainprm="0 0 -800" ctrlrange="0 1"/>
+    <general name="brake_joint_3" joint="joint_3" gaintype="affine" gainprm="0 0 -800" ctrlrange="0 1"/>
+    <general name="brake_joint_4" joint="joint_4" gaintype="affine" gainprm="0 0 -800" ctrlrange="0 1"/>
+    <general name="brake_joint_5" joint="joint_5" gaintype="affine" gainprm="0 0 -200" ctrlrange="0 1"/>
+    <general name="brake_joint_6" joint="joint_6" gaintype="affine" gainprm="0 0 -200" ctrlrange="0 1"/>
+    <general name="brake_joint_7" joint="joint_7" gaintype="affine" gainprm="0 0 -200" ctrlrange="0 1"/>
+    <general name="governor_joint_1" joint="joint_1" gaintype="affine" gainprm="0 0 800" ctrlrange="0 1" forcelimited="true" forcerange="-1117.04 1117.04"/>
+    <general name="governor_joint_2" joint="joint_2" gaintype="affine" gainprm="0 0 800" ctrlrange="0 1" forcelimited="true" forcerange="-1117.04 1117.04"/>
+    <general name="governor_joint_3" joint="joint_3" gaintype="affine" gainprm="0 0 800" ctrlrange="0 1" forcelimited="true" forcerange="-1117.04 1117.04"/>
+    <general name="governor_joint_4" joint="joint_4" gaintype="affine" gainprm="0 0 800" ctrlrange="0 1" forcelimited="true" forcerange="-1117.04 1117.04"/>
+    <general name="governor_joint_5" joint="joint_5" gaintype="affine" gainprm="0 0 200" ctrlrange="0 1" forcelimited="true" forcerange="-244.36 244.36"/>
+    <general name="governor_joint_6" joint="joint_6" gaintype="affine" gainprm="0 0 200" ctrlrange="0 1" forcelimited="true" forcerange="-244.36 244.36"/>
+    <general name="governor_joint_7" joint="joint_7" gaintype="affine" gainprm="0 0 200" ctrlrange="0 1" forcelimited="true" forcerange="-244.36 244.36"/>
   </actuator>
   <sensor>
     <framepos name="kp_pivot" objtype="site" objname="kp_pivot"/>

@@ -1,0 +1,345 @@
+"""``HammerEnv``: N Kinova Gen3 arms with a hammer, one nail each, stepped together on CPU MuJoCo.
+
+Control (SPEC 5): the policy's action ``a`` (N, 7) gives joint targets
+``q_des = default + 0.5 * a`` (clipped to the joint ranges). A joint PD servo in MuJoCo
+(``kp*(q_ref - q) - kd*qd``, gravity compensation added, total clamped to 39/9 N*m) runs at every
+0.002 s substep; the policy acts at 50 Hz (10 substeps).
+
+Speed limits (on by default; ``speed_limits=False`` gives the authors' unlimited simulation,
+where ``q_ref = q_des`` jumps at every control step):
+
+1. A rate-limited reference. Per control step ``q_ref`` moves toward ``q_des`` with a velocity
+   ``|v| <= vmax`` (1.3963 rad/s joints 1-4, 1.2218 rad/s 5-7) and an acceleration
+   ``|dv/dt| <= 8.6 rad/s^2`` (Kinova's figures), slowing down in time to stop at the target.
+   The servo's set point integrates this velocity inside MuJoCo, so it moves smoothly through
+   the substeps instead of jumping every 20 ms. A well-damped servo following such a reference
+   stays near the limit on its own, but not under every disturbance: an impact, gravity or
+   a whipping neighbour joint can still push a joint faster.
+   The reference keeps 5 % below the limit (room for tracking overshoot) and the servo gets
+   velocity feedforward, ``kp*(q_ref - q) + kd*(v_ref - qd)`` (the set point leads by
+   ``kd/kp*v_ref``), so it follows the reference closely.
+2. A speed governor on the motor: a damper ``-c*(qd - vmax)`` acting only beyond the limit
+   (c = 800 N*m*s/rad joints 1-4, 200 wrist), built from two MuJoCo actuators and part of the
+   motor torque (the joint's 39/9 N*m clamp covers it, like a real drive's speed loop, which
+   brakes with the motor it has). It costs nothing in Python. We chose it over a high
+   constant joint damping (which would slow every motion) and over a Python torque-speed clamp
+   per substep (~5x slower). Larger c chatters: inside the joint clamp MuJoCo's implicit
+   integration does not see the saturation.
+
+Measured limits of this honest-torque design: under random and bang-bang actions the joints stay
+within 5 % of their limits except where a motor is overpowered (e.g. the 9 N*m wrist when the
+big joints saturate at 39 N*m and whip it); there no torque within the limits can hold the speed
+(worst seen: joint 6 at 1.45x in 32 envs x 300 bang-bang steps). Collisions that end an
+episode (robot-table) can spike speeds ~2x in their last step.
+
+Per step the physics runs in C (``mujoco.rollout``, one call for all envs and substeps);
+force, impulse, energy and peak speeds are accumulated over the substeps from the sensors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from hmamp.errors import UserError
+from hmamp.sim import gen3
+from hmamp.sim.backend import MujocoBackend, PhysicsBackend
+from hmamp.sim.scene import KEYPOINT_SITES, TABLE_Z, load_model
+
+REFERENCE_SPEED_FRACTION = 0.95  # the reference keeps 5 % below the limit: tracking overshoot room
+KEYPOINT_ROLES = ("pivot", "elbow", "wrist", "grasp", "handle", "mid", "head")
+OBS_LAYOUT = (
+    ("head_pos", 3),
+    ("nail_pos", 3),
+    ("head_to_nail", 3),
+    ("joint_pos", 7),  # relative to the default pose
+    ("joint_vel", 7),
+    ("ee_rot6d", 6),  # first two columns of the gripper rotation matrix
+    ("prev_action", 7),
+    ("time", 1),  # step / episode_steps
+)
+
+
+@dataclass
+class EnvConfig:
+    """Environment settings (SI units). Saved with every training run."""
+
+    num_envs: int = 64
+    episode_steps: int = 152
+    control_dt: float = 0.02  # s
+    timestep: float = 0.002  # s, physics substep (contact figures depend on it)
+    gains: Literal["tracking", "paper"] = "tracking"
+    speed_limits: bool = True
+    randomize: bool = True  # friction of hammer head and nail, PD gain scale, per episode
+    friction_range: tuple[float, float] = (0.5, 1.25)
+    gain_scale_range: tuple[float, float] = (0.9, 1.1)
+    obs_noise: bool = True
+    noise_pos: float = 0.01  # m, uniform +-, Cartesian positions
+    noise_joint: float = 0.02  # rad, uniform +-, joint positions
+    nail_x: tuple[float, float] = (0.45, 0.75)  # m, robot base frame
+    nail_y: tuple[float, float] = (-0.2, 0.2)  # m
+    action_scale: float = 0.5
+    action_clip: float = 10.0
+    knock_force: float = 20.0  # N, peak head-nail force over the substeps that counts as a knock
+    w_force: float = 1e5
+    w_distance: float = 1.0
+    force_scale: float = 100.0  # N, F_d
+    w_torque: float = 0.0  # penalty per (N*m)^2, summed over joints
+    w_action_rate: float = 0.0  # penalty per squared action change
+    w_termination: float = 0.0  # penalty on a failure
+    threads: int = 0  # 0: one per CPU core
+
+
+class HammerEnv:
+    """Batched hammering environments with per-env auto-reset. Arrays are float32 numpy."""
+
+    action_dim = 7
+
+    def __init__(self, cfg: EnvConfig | None = None, seed: int = 0, backend: PhysicsBackend | None = None) -> None:
+        self.cfg = cfg = cfg or EnvConfig()
+        if cfg.num_envs < 1:
+            raise UserError(f"num_envs must be >= 1, got {cfg.num_envs}", "num_envs")
+        nsub = cfg.control_dt / cfg.timestep
+        if cfg.timestep <= 0 or abs(nsub - round(nsub)) > 1e-6 or round(nsub) < 1:
+            raise UserError("control_dt must be a whole multiple of timestep", f"control_dt={cfg.control_dt}, timestep={cfg.timestep}")
+        if cfg.gains not in ("tracking", "paper"):
+            raise UserError(f"gains must be 'tracking' or 'paper', got {cfg.gains!r}", "gains")
+        self.nsub = int(round(nsub))
+        model = load_model()
+        model.opt.timestep = cfg.timestep
+        self.model = model
+        self.num_envs = n = cfg.num_envs
+        self.backend = backend or MujocoBackend(model, n, cfg.threads)
+        self.obs_layout = OBS_LAYOUT
+        self.obs_dim = sum(s for _, s in OBS_LAYOUT)
+        self.default_qpos = gen3.HOME_QPOS.astype(np.float32)
+        self._home = gen3.HOME_QPOS.astype(np.float64)
+
+        lo = np.full(7, -np.inf)
+        hi = np.full(7, np.inf)
+        for i, j in enumerate(gen3.JOINTS):
+            if j.limit:
+                lo[i], hi[i] = j.limit
+        self._q_lo, self._q_hi = lo, hi
+        self._vmax = REFERENCE_SPEED_FRACTION * gen3.VELOCITY_LIMIT
+        self._amax = gen3.ACCELERATION_LIMIT.copy()
+        self.velocity_limit = gen3.VELOCITY_LIMIT.astype(np.float32)
+        self._kp = (gen3.TRACKING_KP if cfg.gains == "tracking" else gen3.PAPER_KP).astype(np.float64)
+        self._kd = (gen3.TRACKING_KD if cfg.gains == "tracking" else gen3.PAPER_KD).astype(np.float64)
+
+        # sensor addresses
+        def adr(name: str) -> slice:
+            s = model.sensor(name)
+            return slice(int(s.adr[0]), int(s.adr[0] + s.dim[0]))
+
+        self._s_kp = [adr(s) for s in KEYPOINT_SITES]
+        self._s_eex, self._s_eey = adr("ee_x"), adr("ee_y")
+        self._s_nail, self._s_depth = adr("nail_head"), adr("nail_depth")
+        hn = adr("head_nail")
+        self._s_force = slice(hn.start + 1, hn.stop)
+        self._s_fail = [adr("self_contact").start, adr("world_contact").start, adr("block_contact").start]
+        self._s_tau = slice(adr("tau_joint_1").start, adr("tau_joint_7").stop)
+        self._pd_ids = np.arange(7)
+        self._friction_geoms = np.array([model.geom("hammer_head").id, model.geom("nail").id])
+
+        self.rng = np.random.default_rng(seed)
+        self._ctrl = np.zeros((n, model.nu))
+        self._ctrl[:, 7:] = 1.0 if cfg.speed_limits else 0.0  # brake + governor switch
+        self._q_ref = np.tile(self._home, (n, 1))
+        self._v_ref = np.zeros((n, 7))
+        self._prev_action = np.zeros((n, 7), np.float32)
+        self._step = np.zeros(n, np.int64)
+        self._return = np.zeros(n)
+        self._nail_xy = np.zeros((n, 2))
+        self._obs_noise_q = np.zeros((n, 7))
+        self.reset()
+
+    # -- reset ------------------------------------------------------------------------------
+    def reset(self, seed: int | None = None, nail_xy: np.ndarray | None = None) -> np.ndarray:
+        """Reset all envs; ``nail_xy`` (N, 2) fixes the nail positions (else uniform in the region)."""
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        if nail_xy is not None:
+            nail_xy = np.asarray(nail_xy, np.float64)
+            if nail_xy.shape != (self.num_envs, 2) or not np.isfinite(nail_xy).all():
+                raise UserError(f"nail_xy must be a finite ({self.num_envs}, 2) array, got shape {nail_xy.shape}", "reset(nail_xy)")
+        self._reset_envs(np.arange(self.num_envs), nail_xy)
+        return self._observe()
+
+    def _reset_envs(self, ids: np.ndarray, nail_xy: np.ndarray | None = None) -> None:
+        cfg, k = self.cfg, len(ids)
+        if k == 0:
+            return
+        if nail_xy is None:
+            nail_xy = np.stack([self.rng.uniform(*cfg.nail_x, k), self.rng.uniform(*cfg.nail_y, k)], axis=1)
+        self._nail_xy[ids] = nail_xy
+        self.backend.set_body_pos(ids, "nail_block", np.column_stack([nail_xy, np.full(k, TABLE_Z)]))
+        if cfg.randomize:
+            friction = self.rng.uniform(*cfg.friction_range, (k, 2))
+            scale = self.rng.uniform(*cfg.gain_scale_range, (k, 7))
+        else:
+            friction = np.ones((k, 2))
+            scale = np.ones((k, 7))
+        kp, kd = self._kp * scale, self._kd * scale
+        bias = np.stack([np.zeros_like(kp), -kp, -kd], axis=-1)
+        self.backend.set_actuator_params(ids, self._pd_ids, kp, bias)
+        self.backend.set_geom_friction(ids, self._friction_geoms, friction)
+        home = np.tile(self._home, (k, 1))
+        self.backend.set_state(ids, np.column_stack([home, np.zeros(k)]), np.zeros((k, self.backend.nv)), home)
+        self.backend.forward(ids)
+        self._q_ref[ids] = home
+        self._v_ref[ids] = 0.0
+        self._prev_action[ids] = 0.0
+        self._step[ids] = 0
+        self._return[ids] = 0.0
+
+    # -- step -------------------------------------------------------------------------------
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        if hasattr(actions, "detach"):  # torch tensor
+            actions = actions.detach().cpu().numpy()
+        a = np.asarray(actions, dtype=np.float32)
+        if a.shape != (self.num_envs, self.action_dim):
+            raise ValueError(f"actions must have shape ({self.num_envs}, {self.action_dim}), got {a.shape}")
+        if not np.isfinite(a).all():
+            bad = np.flatnonzero(~np.isfinite(a).all(axis=1))
+            raise ValueError(f"actions contain NaN or inf (envs {bad[:8].tolist()})")
+        return a
+
+    def _reference(self, q_des: np.ndarray) -> None:
+        """Move q_ref toward q_des within the speed and acceleration limits (one control step)."""
+        dt = self.cfg.control_dt
+        if not self.cfg.speed_limits:
+            self._v_ref[:] = (q_des - self._q_ref) / dt
+            self._q_ref[:] = q_des
+            return
+        err = q_des - self._q_ref
+        # fastest speed from which the reference can still stop at the target
+        v_stop = np.sqrt(2.0 * self._amax * np.abs(err))
+        cap = np.minimum(self._vmax, v_stop)
+        v = np.clip(err / dt, -cap, cap)
+        v = np.clip(v, self._v_ref - self._amax * dt, self._v_ref + self._amax * dt)
+        v = np.clip(v, -self._vmax, self._vmax)
+        self._v_ref[:] = v
+        self._q_ref += v * dt
+
+    def step(self, actions: Any):
+        a = self._check_actions(actions)
+        cfg, be, n = self.cfg, self.backend, self.num_envs
+        a_clip = np.clip(a, -cfg.action_clip, cfg.action_clip).astype(np.float64)
+        q_des = np.clip(self._home + cfg.action_scale * a_clip, self._q_lo, self._q_hi)
+        self._reference(q_des)
+        if cfg.speed_limits:
+            # The servo set point integrates v_ref in MuJoCo; leading it by kd/kp*v_ref makes the
+            # PD kp*(q_ref - q) + kd*(v_ref - qd): velocity feedforward without a second actuator.
+            lead = (self._kd / self._kp) * self._v_ref
+            be.set_act(np.arange(n), np.clip(self._q_ref - self._v_ref * self.cfg.control_dt + lead, self._q_lo, self._q_hi))
+            self._ctrl[:, :7] = self._v_ref
+        else:
+            be.set_act(np.arange(n), self._q_ref)
+            self._ctrl[:, :7] = 0.0
+
+        sens, qvel, diverged = be.step(self._ctrl, self.nsub)
+        dt = be.timestep
+        force = sens[:, :, self._s_force]  # (N, nsub, 3): head on nail, world frame
+        fmag = np.linalg.norm(force, axis=-1)
+        peak_force = fmag.max(axis=1)
+        impulse = force.sum(axis=1) * dt
+        tau = sens[:, :, self._s_tau]
+        energy = np.abs(tau * qvel[:, :, :7]).sum(axis=(1, 2)) * dt
+        peak_qvel = np.abs(qvel[:, :, :7]).max(axis=1)
+        failed_contact = (sens[:, :, self._s_fail] > 0).any(axis=(1, 2))
+        last = sens[:, -1]
+        keypoints = np.stack([last[:, s] for s in self._s_kp], axis=1)
+        head = keypoints[:, 6]
+        nail = last[:, self._s_nail]
+
+        diverged |= ~np.isfinite(sens).all(axis=(1, 2))
+        success = (peak_force >= cfg.knock_force) & ~failed_contact & ~diverged
+        failure = failed_contact & ~diverged
+        self._step += 1
+        timeout = self._step >= cfg.episode_steps
+        terminated = success | failure
+        truncated = (timeout | diverged) & ~terminated
+
+        dist = np.linalg.norm(head - nail, axis=1)
+        terms = {
+            "force": cfg.w_force * np.minimum(peak_force / cfg.force_scale, 1.0),
+            "distance": cfg.w_distance * (1.0 - np.tanh(dist)),
+            "torque": -cfg.w_torque * (tau.mean(axis=1) ** 2).sum(axis=1),
+            "action_rate": -cfg.w_action_rate * ((a - self._prev_action) ** 2).sum(axis=1),
+            "termination": -cfg.w_termination * failure.astype(np.float64),
+        }
+        reward = sum(terms.values())
+        reward = np.where(diverged, 0.0, reward)
+        for k in terms:
+            terms[k] = np.where(diverged, 0.0, terms[k]).astype(np.float32)
+        self._return += reward
+        self._prev_action[:] = a
+
+        info: dict[str, Any] = {
+            "reward_terms": terms,
+            "success": success,
+            "failure": failure,
+            "keypoints": keypoints.astype(np.float32),
+            "target": nail.astype(np.float32),
+            "signals": {
+                "impulse": impulse.astype(np.float32),
+                "peak_force": peak_force.astype(np.float32),
+                "energy": energy.astype(np.float32),
+                "torque": tau.mean(axis=1).astype(np.float32),
+                "qvel": qvel[:, -1, :7].astype(np.float32),
+                "peak_qvel": peak_qvel.astype(np.float32),
+                "head_pos": head.astype(np.float32),
+                "nail_depth": last[:, self._s_depth.start].astype(np.float32),
+            },
+            "diverged": int(diverged.sum()),
+        }
+        done = terminated | truncated
+        ids = np.flatnonzero(done)
+        if len(ids):
+            info["episode"] = {
+                "env_ids": ids,
+                "return": self._return[ids].astype(np.float32),
+                "length": self._step[ids].copy(),
+                "success": success[ids],
+                "failure": failure[ids],
+                "diverged": diverged[ids],
+            }
+            self._reset_envs(ids)
+        obs = self._observe()
+        return obs, reward.astype(np.float32), terminated, truncated, info
+
+    # -- observations --------------------------------------------------------------------
+    def keypoints(self) -> np.ndarray:
+        """Current robot keypoints (N, 7, 3) in KEYPOINT_ROLES order."""
+        s = self.backend.sensordata
+        return np.stack([s[:, sl] for sl in self._s_kp], axis=1).astype(np.float32)
+
+    def targets(self) -> np.ndarray:
+        """Current nail head positions (N, 3)."""
+        return self.backend.sensordata[:, self._s_nail].astype(np.float32)
+
+    def _observe(self) -> np.ndarray:
+        cfg, be, n = self.cfg, self.backend, self.num_envs
+        s = be.sensordata
+        head = s[:, self._s_kp[6]].copy()
+        nail = s[:, self._s_nail].copy()
+        q = be.qpos[:, :7] - self._home
+        if cfg.obs_noise:
+            head += self.rng.uniform(-cfg.noise_pos, cfg.noise_pos, (n, 3))
+            nail += self.rng.uniform(-cfg.noise_pos, cfg.noise_pos, (n, 3))
+            q = q + self.rng.uniform(-cfg.noise_joint, cfg.noise_joint, (n, 7))
+        obs = np.concatenate(
+            [head, nail, nail - head, q, be.qvel[:, :7], s[:, self._s_eex], s[:, self._s_eey],
+             self._prev_action, (self._step / cfg.episode_steps)[:, None]],
+            axis=1,
+        )
+        return obs.astype(np.float32)
+
+    def close(self) -> None:
+        close = getattr(self.backend, "close", None)
+        if close:
+            close()
+

@@ -1,0 +1,91 @@
+"""Gymnasium forms of :class:`HammerEnv`: ``HammerGymEnv`` (one env, id ``hmamp/Hammer-v0``)
+and ``HammerVectorEnv`` (a ``gymnasium.vector.VectorEnv`` over the batched env)."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector.utils import batch_space
+
+from hmamp.sim.env import EnvConfig, HammerEnv
+
+
+def _spaces(env: HammerEnv) -> tuple[gym.spaces.Box, gym.spaces.Box]:
+    obs = gym.spaces.Box(-np.inf, np.inf, (env.obs_dim,), np.float32)
+    clip = env.cfg.action_clip
+    act = gym.spaces.Box(-clip, clip, (env.action_dim,), np.float32)
+    return obs, act
+
+
+class HammerGymEnv(gym.Env):
+    """One hammering environment. ``render_mode="rgb_array"`` renders the side camera."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, cfg: EnvConfig | None = None, render_mode: str | None = None, **overrides: Any) -> None:
+        cfg = dataclasses.replace(cfg or EnvConfig(), num_envs=1, threads=1, **overrides)
+        self.env = HammerEnv(cfg)
+        self.observation_space, self.action_space = _spaces(self.env)
+        self.render_mode = render_mode
+        self._renderer = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        nail = None if not options or "nail_xy" not in options else np.asarray(options["nail_xy"], np.float64).reshape(1, 2)
+        if seed is None and self.np_random is not None:
+            seed = int(self.np_random.integers(2**31))
+        obs = self.env.reset(seed=seed, nail_xy=nail)
+        return obs[0], {}
+
+    def step(self, action):
+        obs, rew, term, trunc, info = self.env.step(np.asarray(action, np.float32).reshape(1, -1))
+        out = {"success": bool(info["success"][0]), "failure": bool(info["failure"][0]),
+               "reward_terms": {k: float(v[0]) for k, v in info["reward_terms"].items()}}
+        if term[0] or trunc[0]:
+            out["final_observation"] = obs[0]  # the env already auto-reset
+        return obs[0], float(rew[0]), bool(term[0]), bool(trunc[0]), out
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from hmamp.sim.render import frame
+
+        img, self._renderer = frame(self.env, 0, self._renderer)
+        return img
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+        self.env.close()
+
+
+class HammerVectorEnv(gym.vector.VectorEnv):
+    """``num_envs`` hammering envs stepped together (auto-reset inside, same step as HammerEnv)."""
+
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}
+
+    def __init__(self, cfg: EnvConfig | None = None, seed: int = 0) -> None:
+        self.env = HammerEnv(cfg or EnvConfig(), seed=seed)
+        self.num_envs = self.env.num_envs
+        self.single_observation_space, self.single_action_space = _spaces(self.env)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        nail = None if not options else options.get("nail_xy")
+        return self.env.reset(seed=seed, nail_xy=nail), {}
+
+    def step(self, actions):
+        obs, rew, term, trunc, info = self.env.step(actions)
+        return obs, rew, term, trunc, info
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self.env.close()
+
+
+def register() -> None:
+    if "hmamp/Hammer-v0" not in gym.registry:
+        gym.register(id="hmamp/Hammer-v0", entry_point="hmamp.sim.gym_env:HammerGymEnv", max_episode_steps=None)

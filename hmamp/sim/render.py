@@ -1,0 +1,69 @@
+"""Offscreen rendering with MuJoCo's renderer (``MUJOCO_GL=egl``, falling back to ``osmesa``)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from hmamp.errors import UserError
+from hmamp.fileio import atomic_path
+from hmamp.sim.scene import BLOCK_HALF, NAIL_PROTRUSION
+
+WIDTH, HEIGHT = 640, 480
+
+
+def _renderer(model: mujoco.MjModel, width: int = WIDTH, height: int = HEIGHT) -> mujoco.Renderer:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    try:
+        return mujoco.Renderer(model, height, width)
+    except Exception as first:  # noqa: BLE001 - GL back ends fail in many ways
+        raise UserError(f"no OpenGL for offscreen rendering ({type(first).__name__}: {str(first).splitlines()[0] if str(first) else ''}); "
+                        "install libegl1 or libosmesa6 and set MUJOCO_GL=egl or osmesa", f"MUJOCO_GL={os.environ.get('MUJOCO_GL')}") from None
+
+
+def frame(env, index: int = 0, renderer: mujoco.Renderer | None = None, camera: str = "side"):
+    """An RGB frame (H, W, 3) uint8 of env ``index`` of a HammerEnv; returns (image, renderer)."""
+    be = env.backend
+    model = be.models[index]
+    renderer = renderer or _renderer(model)
+    data = mujoco.MjData(model)
+    data.qpos[:] = be.qpos[index]
+    data.mocap_pos[0] = model.body_pos[model.body("nail_block").id]
+    mujoco.mj_forward(model, data)
+    renderer.update_scene(data, camera=camera)
+    return renderer.render(), renderer
+
+
+def render_episode(env_or_model, qpos_sequence: np.ndarray, path: str | Path, fps: int = 50,
+                   nail_pos: np.ndarray | None = None, camera: str = "side") -> Path:
+    """Write an MP4 of joint configurations ``qpos_sequence`` (T, 7 or nq) of the scene.
+
+    ``env_or_model`` is a HammerEnv (its env 0's model) or an MjModel; ``nail_pos`` (3,) places
+    the nail block (default: where the model has it)."""
+    import imageio_ffmpeg
+
+    model = env_or_model.backend.models[0] if hasattr(env_or_model, "backend") else env_or_model
+    qpos_sequence = np.asarray(qpos_sequence, np.float64)
+    if qpos_sequence.ndim != 2 or qpos_sequence.shape[1] not in (7, model.nq):
+        raise UserError(f"qpos_sequence must be (T, 7) or (T, {model.nq}), got {qpos_sequence.shape}", "render_episode")
+    renderer = _renderer(model)
+    data = mujoco.MjData(model)
+    block = model.body("nail_block").id
+    data.mocap_pos[0] = model.body_pos[block] if nail_pos is None else np.asarray(nail_pos) - [0, 0, 2 * BLOCK_HALF[2] + NAIL_PROTRUSION]
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        writer = imageio_ffmpeg.write_frames(str(tmp), (WIDTH, HEIGHT), fps=fps, macro_block_size=1, output_params=["-f", "mp4"])
+        writer.send(None)
+        try:
+            for q in qpos_sequence:
+                data.qpos[: len(q)] = q
+                mujoco.mj_forward(model, data)
+                renderer.update_scene(data, camera=camera)
+                writer.send(np.ascontiguousarray(renderer.render()))
+        finally:
+            writer.close()
+            renderer.close()
+    return path

@@ -1,0 +1,89 @@
+"""A scripted lift-and-strike in joint space: inverse kinematics for head poses, then actions.
+
+Used by tests and rendering (the DPPCP baseline lives in ``hmamp.baselines``). The head is
+put straight above the nail (face down), then driven straight down through the nail head.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from hmamp.sim import gen3
+
+
+def solve_ik(model: mujoco.MjModel, head_target: np.ndarray, q0: np.ndarray | None = None,
+             iters: int = 200, site: str = "head") -> np.ndarray:
+    """Joint angles (7,) that put ``site`` at ``head_target`` with the hammer face down and the
+    handle pointing radially away from the base (damped least squares, position + orientation)."""
+    data = mujoco.MjData(model)
+    q = np.array(gen3.HOME_QPOS if q0 is None else q0, dtype=np.float64)
+    sid = model.site(site).id
+    yaw = np.arctan2(head_target[1], head_target[0])
+    c, s = np.cos(yaw), np.sin(yaw)
+    r_target = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])  # hammer axes: x radial, z up
+    jp, jr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    lo = np.where(model.jnt_limited[:7], model.jnt_range[:7, 0], -np.inf)
+    hi = np.where(model.jnt_limited[:7], model.jnt_range[:7, 1], np.inf)
+    for _ in range(iters):
+        data.qpos[:7] = q
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        r = data.site_xmat[sid].reshape(3, 3)
+        e_pos = head_target - data.site_xpos[sid]
+        e_rot = 0.5 * (np.cross(r[:, 0], r_target[:, 0]) + np.cross(r[:, 1], r_target[:, 1]) + np.cross(r[:, 2], r_target[:, 2]))
+        err = np.concatenate([e_pos, 0.3 * e_rot])
+        if np.linalg.norm(err) < 1e-5:
+            break
+        mujoco.mj_jacSite(model, data, jp, jr, sid)
+        jac = np.vstack([jp[:, :7], 0.3 * jr[:, :7]])
+        dq = jac.T @ np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(6), err)
+        q = np.clip(q + dq, lo, hi)
+    return q
+
+
+def strike_plan(model: mujoco.MjModel, target: np.ndarray, lift: float = 0.30, through: float = 0.03,
+                speed: float = 0.6, control_dt: float = 0.02, wait_steps: int = 15, hold_steps: int = 20) -> np.ndarray:
+    """Joint targets (T, 7), one per control step, along straight head lines: from the home pose
+    to ``lift`` m above ``target`` (the nail head, or any point), a wait, then straight down at
+    ``speed`` m/s to ``through`` m below it, and a hold there. Each waypoint is an IK solution
+    warm-started from the previous one, so the joints stay synchronised along the line."""
+    data = mujoco.MjData(model)
+    data.qpos[:7] = gen3.HOME_QPOS
+    mujoco.mj_kinematics(model, data)
+    start = data.site("head").xpos.copy()
+    above = target + np.array([0.0, 0.0, lift])
+    bottom = target - np.array([0.0, 0.0, through])
+    step = speed * control_dt
+    points = []
+    for a, b in ((start, above), (above, bottom)):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        points.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
+    q = gen3.HOME_QPOS.copy()
+    plan = []
+    for k, seg in enumerate(points):
+        for p in seg:
+            q = solve_ik(model, p, q0=q, iters=50)
+            plan.append(q)
+        plan.extend([q] * (wait_steps if k == 0 else hold_steps))
+    return np.array(plan)
+
+
+def plan_to_actions(plan: np.ndarray, default_qpos: np.ndarray, action_scale: float = 0.5) -> np.ndarray:
+    """Invert ``q_des = default + action_scale * action``."""
+    return ((plan - default_qpos) / action_scale).astype(np.float32)
+
+
+def stack_plans(plans: list[np.ndarray]) -> np.ndarray:
+    """(T, N, 7) from per-env plans of different lengths, each held at its last pose."""
+    t = max(len(p) for p in plans)
+    return np.stack([np.concatenate([p, np.repeat(p[-1:], t - len(p), axis=0)]) for p in plans], axis=1)
+
+
+def scripted_strike_actions(env, lift: float = 0.30, speed: float = 0.3, aim_offset: np.ndarray | None = None) -> np.ndarray:
+    """Actions (T, N, 7) that strike every env's current nail (``aim_offset`` (N, 3) shifts the aim)."""
+    targets = env.targets().astype(np.float64)
+    if aim_offset is not None:
+        targets = targets + aim_offset
+    plans = [strike_plan(env.model, t, lift=lift, speed=speed, control_dt=env.cfg.control_dt) for t in targets]
+    return plan_to_actions(stack_plans(plans), env.default_qpos, env.cfg.action_scale)
