@@ -125,3 +125,44 @@ def test_output_under_a_file_is_refused(tmp_path, capsys):
     _exit_line(capsys)
     assert main(["report", "--out", str(blocker / "rep"), "--eval", str(blocker)]) == 2
     _exit_line(capsys)
+
+
+def test_a_checkpoint_gives_the_same_actor_as_its_policy(tmp_path):
+    """A run folder with only checkpoint.pt: the actor is rebuilt from the PPO state."""
+    from rsl_rl.modules import MLP
+
+    from hmamp.eval.evaluate import find_policy_file, load_policy_file
+    from hmamp.learn.checkpoint import save_checkpoint
+    from hmamp.learn.policy import export_policy
+    from hmamp.sim.env import OBS_LAYOUT
+
+    dim = sum(s for _, s in OBS_LAYOUT)
+    torch.manual_seed(0)
+    mlp = MLP(dim, 7, [16, 8], "elu")
+    mean, std = torch.randn(dim), torch.rand(dim) + 0.5
+    actor = {f"mlp.{k}": v for k, v in mlp.state_dict().items()}
+    actor.update({"obs_normalizer._mean": mean[None], "obs_normalizer._std": std[None]})
+    save_checkpoint(tmp_path / "checkpoint.pt", {
+        "obs_layout": [list(x) for x in OBS_LAYOUT],
+        "config": {"ppo": {"actor_hidden_dims": [16, 8], "activation": "elu"}},
+        "ppo": {"actor_state_dict": actor},
+    })
+    export_policy(tmp_path / "ref.pt", mlp, mean, std, 1e-2, OBS_LAYOUT, [16, 8], "elu", 7)
+    found = find_policy_file(tmp_path)
+    assert found.name in ("checkpoint.pt", "ref.pt")
+    a = load_policy_file(tmp_path / "checkpoint.pt", OBS_LAYOUT)
+    b = load_policy_file(tmp_path / "ref.pt", OBS_LAYOUT)
+    x = np.random.default_rng(0).normal(size=(4, dim)).astype(np.float32)
+    np.testing.assert_allclose(a.act(x), b.act(x), atol=1e-6)
+
+
+def test_report_video_of_a_strike(dppcp_eval, tmp_path):
+    from hmamp.eval.report import write_report
+
+    _, js, _ = dppcp_eval
+    out = write_report([], tmp_path / "rep", [js], videos=True)
+    md = (out / "index.md").read_text()
+    if not (out / "dppcp.mp4").exists():
+        assert "No video for DPPCP" in md
+        pytest.skip("no offscreen OpenGL here: " + md.split("No video for DPPCP:")[1].splitlines()[0])
+    assert (out / "dppcp.mp4").stat().st_size > 10_000 and "dppcp.mp4" in md

@@ -1,14 +1,16 @@
 """DPPCP, the direct path-planning control policy: a planned hammer-head path, no learning.
 
 Per environment, at reset, the planner lays a Cartesian path for the hammer head (site
-``head``, the striking face): from its start, by a minimum-jerk segment, to a via point straight
-above the nail head (a straight vertical approach keeps the head off the nail's edge), a short
-pause, then a minimum-jerk down-stroke aimed ``overshoot`` below the nail head so that the face
-is still moving when it meets the nail.  Differential inverse kinematics (damped least squares
-on ``mj_jacSite``) turns the path into joint targets on a private ``MjData``, holding the face
-pointing down with the rotational Jacobian and pulling the redundant degree of freedom toward
-the home pose.  The targets are sent as actions ``(q_target - default_qpos) / 0.5`` through the
-same ``HammerEnv.step`` (same PD, torque and speed limits) as the learned policies.
+``head``, the striking face): a minimum-jerk straight segment from its start to a via point
+straight above the nail head (a vertical final approach keeps the face off the nail's edge), a
+short pause, then a minimum-jerk down-stroke aimed ``overshoot`` below the nail head so that the
+face is still moving when it meets the nail.  Differential inverse kinematics (damped least
+squares on ``mj_jacSite``, position and the full orientation: face down, hammer turned into the
+strike plane; nullspace pulled toward the home pose) turns the path into joint angles on a
+private ``MjData``.  Each segment is timed as fast as the Gen3's joint speed limits allow, and
+the known delays of the environment's joint controller are planned out (:func:`joint_targets`).
+The targets go out as actions ``(q_target - default_qpos) / 0.5`` through the same
+``HammerEnv.step`` (same PD, torque and speed limits) as the learned policies.
 """
 
 from __future__ import annotations
@@ -25,22 +27,19 @@ ACTION_SCALE = 0.5  # rad per action unit: target = default_qpos + 0.5 * action 
 
 @dataclass
 class DPPCPConfig:
-    via_height: float = 0.12  # m above the nail head
-    overshoot: float = 0.03  # m below the nail head: where the down-stroke aims
+    via_height: float = 0.10  # m above the nail head
+    overshoot: float = 0.05  # m below the nail head: where the down-stroke aims
     approach_speed: float = 0.35  # m/s mean head speed from the start to the via point, at most
     approach_time: float = 0.5  # s, at least
-    pause: float = 0.16  # s at the via point, for the PD to catch up
+    pause: float = 0.1  # s at the via point, for the PD to catch up
     strike_time: float = 0.3  # s of the down-stroke, at least
-    speed_margin: float = 0.85  # fraction of the joint speed limits the plan may use
+    speed_margin: float = 0.95  # fraction of the joint speed limits the plan may use
     grid: int = 40  # IK waypoints per segment (the plan is retimed along them)
     ik_iters: int = 3  # damped-least-squares iterations per waypoint (warm-started)
     ik_damping: float = 1e-2  # lambda of (J J^T + lambda^2 I)^-1
     orientation_weight: float = 0.3  # m per rad: weight of the face-down error beside position
     nullspace_gain: float = 0.2  # 1/iteration: pull toward the home pose in the Jacobian's nullspace
     head_site: str = "head"
-
-
-MJ_PEAK_RATE = 1.875  # max of d/ds (10 s^3 - 15 s^4 + 6 s^5), at s = 1/2
 
 
 def minimum_jerk_phase(s: np.ndarray) -> np.ndarray:
@@ -65,13 +64,22 @@ class Segment:
         return np.stack([np.interp(sigma, grid, self.q_grid[:, j]) for j in range(self.q_grid.shape[1])], axis=1)
 
     def min_duration(self, speed_limit: np.ndarray) -> float:
-        """Shortest minimum-jerk duration (s) whose joint speeds stay within ``speed_limit`` (rad/s)."""
-        dq_dsigma = np.abs(np.diff(self.q_grid, axis=0)) * (len(self.q_grid) - 1)
-        return float(MJ_PEAK_RATE * np.max(dq_dsigma / speed_limit))
+        """Shortest minimum-jerk duration (s) whose joint speeds stay within ``speed_limit`` (rad/s).
+
+        At path fraction sigma the joint speed is ``dq/dsigma * sigma'(tau) / T``; the bound takes
+        the phase rate ``sigma'`` where each grid interval is crossed.
+        """
+        sigma = np.linspace(0.0, 1.0, len(self.q_grid))
+        dq_dsigma = np.abs(np.diff(self.q_grid, axis=0)) / np.diff(sigma)[:, None]
+        tau = np.linspace(0.0, 1.0, 2001)
+        mid = 0.5 * (sigma[1:] + sigma[:-1])
+        tau_mid = np.interp(mid, minimum_jerk_phase(tau), tau)
+        rate = 30 * tau_mid**2 - 60 * tau_mid**3 + 30 * tau_mid**4  # d sigma / d tau
+        return float(np.max(dq_dsigma * rate[:, None] / speed_limit))
 
 
-def arm_dofs(model: mujoco.MjModel) -> np.ndarray:
-    """qpos addresses (== dof addresses) of the 7 arm joints: the joints the actuators drive."""
+def arm_dofs(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """(dof addresses, qpos addresses) of the 7 arm joints: the joints the first 7 actuators drive."""
     if model.nu >= 7:
         joints = model.actuator_trnid[:7, 0]
     else:
@@ -96,9 +104,8 @@ class DifferentialIK:
         self.limited = model.jnt_limited[model.actuator_trnid[:7, 0]].astype(bool) if model.nu >= 7 else None
         self._jp = np.zeros((3, model.nv))
         self._jr = np.zeros((3, model.nv))
-        # The face normal in the site frame: whatever local axis points straight down at home.
         self.set_q(self.home)
-        self.face_local = self.data.site_xmat[self.site].reshape(3, 3).T @ np.array([0.0, 0.0, -1.0])
+        self.home_rot = self.data.site_xmat[self.site].reshape(3, 3).copy()  # face down at home
 
     def set_q(self, q: np.ndarray) -> None:
         self.data.qpos[self.qadr] = q
@@ -108,19 +115,22 @@ class DifferentialIK:
     def head(self) -> np.ndarray:
         return self.data.site_xpos[self.site].copy()
 
-    def solve(self, q: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """Joint angles (7,) near ``q`` that put the head at ``goal`` (m) with the face down."""
+    def solve(self, q: np.ndarray, goal: np.ndarray, yaw: float) -> np.ndarray:
+        """Joint angles (7,) near ``q`` that put the head at ``goal`` (m), oriented as at home
+        turned by ``yaw`` (rad) about z: the face stays down and the hammer swings in the strike
+        plane. Fixing the spin about the face normal too keeps the solution off the wrist
+        singularity (joints 5 and 7 aligned), where a free spin makes joints 1, 5, 7 race."""
         cfg = self.cfg
         q = np.array(q, dtype=np.float64)
-        down = np.array([0.0, 0.0, -1.0])
+        c, s = np.cos(yaw), np.sin(yaw)
+        want = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ self.home_rot
         for _ in range(cfg.ik_iters):
             self.set_q(q)
             mujoco.mj_jacSite(self.model, self.data, self._jp, self._jr, self.site)
-            normal = self.data.site_xmat[self.site].reshape(3, 3) @ self.face_local
-            # Only the two rotations that tilt the face matter; the spin about its normal is free.
-            tilt = np.eye(3) - np.outer(normal, normal)
-            jac = np.vstack([self._jp[:, self.dofs], cfg.orientation_weight * tilt @ self._jr[:, self.dofs]])
-            err = np.concatenate([goal - self.head(), cfg.orientation_weight * np.cross(normal, down)])
+            rot = self.data.site_xmat[self.site].reshape(3, 3)
+            rot_err = 0.5 * np.cross(rot.T, want.T).sum(axis=0)  # small-angle rotation taking rot to want
+            jac = np.vstack([self._jp[:, self.dofs], cfg.orientation_weight * self._jr[:, self.dofs]])
+            err = np.concatenate([goal - self.head(), cfg.orientation_weight * rot_err])
             jjt = jac @ jac.T + cfg.ik_damping**2 * np.eye(6)
             jpinv = jac.T @ np.linalg.solve(jjt, np.eye(6))
             dq = jpinv @ err + (np.eye(7) - jpinv @ jac) @ (cfg.nullspace_gain * (self.home - q))
@@ -129,14 +139,19 @@ class DifferentialIK:
                 q = np.where(self.limited, np.clip(q, self.lo, self.hi), q)
         return q
 
-    def segment(self, q0: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
-        """Joint angles ``(grid, 7)`` along the straight head segment ``p0 -> p1``, warm-started at ``q0``."""
+    def segment(self, q0: np.ndarray, p0: np.ndarray, p1: np.ndarray, yaw0: float, yaw1: float) -> np.ndarray:
+        """Joint angles ``(grid, 7)`` along the straight head segment ``p0 -> p1`` (yaw blended
+        ``yaw0 -> yaw1``), each solve warm-started from the previous one."""
         q = np.array(q0, dtype=np.float64)
         out = np.empty((self.cfg.grid, 7))
         for k, f in enumerate(np.linspace(0.0, 1.0, self.cfg.grid)):
-            q = self.solve(q, p0 + f * (p1 - p0))
+            q = self.solve(q, p0 + f * (p1 - p0), yaw0 + f * (yaw1 - yaw0))
             out[k] = q
         return out
+
+    def face_normal(self) -> np.ndarray:
+        """The striking face's outward normal in the world (straight down at home)."""
+        return self.data.site_xmat[self.site].reshape(3, 3) @ (self.home_rot.T @ np.array([0.0, 0.0, -1.0]))
 
 
 def plan(ik: DifferentialIK, target: np.ndarray, cfg: DPPCPConfig, speed_limit: np.ndarray) -> list[Segment]:
@@ -145,8 +160,9 @@ def plan(ik: DifferentialIK, target: np.ndarray, cfg: DPPCPConfig, speed_limit: 
     start = ik.head()  # every episode starts at the home pose
     via = np.asarray(target, dtype=np.float64) + [0.0, 0.0, cfg.via_height]
     end = np.asarray(target, dtype=np.float64) - [0.0, 0.0, cfg.overshoot]
-    q_app = ik.segment(ik.home, start, via)
-    q_hit = ik.segment(q_app[-1], via, end)
+    yaw = float(np.arctan2(target[1], target[0]))  # the strike plane through the base axis
+    q_app = ik.segment(ik.home, start, via, 0.0, yaw)
+    q_hit = ik.segment(q_app[-1], via, end, yaw, yaw)
     lim = cfg.speed_margin * np.asarray(speed_limit, dtype=np.float64)
     approach = Segment(start, via, q_app, 0.0)
     strike = Segment(via, end, q_hit, 0.0)
@@ -155,14 +171,42 @@ def plan(ik: DifferentialIK, target: np.ndarray, cfg: DPPCPConfig, speed_limit: 
     return [approach, strike]
 
 
-def joint_schedule(segments: list[Segment], pause: float, dt: float, steps: int) -> np.ndarray:
-    """Joint targets ``(steps, 7)`` at the end of each control step: approach, pause, strike, hold."""
+def joint_schedule(segments: list[Segment], pause: float, t: np.ndarray) -> np.ndarray:
+    """Planned joint angles ``(len(t), 7)`` at times ``t`` (s): approach, pause, strike, hold."""
     approach, strike = segments
-    t = (np.arange(steps) + 1) * dt
+    t = np.asarray(t, dtype=np.float64)
     q = approach.q_at(t)
     later = t > approach.duration + pause
     q[later] = strike.q_at(t[later] - approach.duration - pause)
     return q
+
+
+def joint_targets(segments: list[Segment], pause: float, dt: float, steps: int, lag: np.ndarray) -> np.ndarray:
+    """The joint targets ``(steps, 7)`` to send so that the joints follow the plan.
+
+    Two known delays of the environment's controller are undone (its control law, not a model
+    fit): the servo trails its set point by ``lag`` s (``kd/kp``), so the set point is planned
+    ``lag`` ahead; and the set point's rate limiter moves toward each target at no more than
+    ``sqrt(2 a_max |q_target - q_ref|)`` (to be able to stop there), so a target for speed ``v``
+    is placed ``max(v dt, v^2 / (2 a_max))`` ahead of the set point.
+    """
+    t = np.arange(steps + 1) * dt
+    ref = np.stack([joint_schedule(segments, pause, t + lag[j])[:, j] for j in range(7)], axis=1)
+    v = np.diff(ref, axis=0) / dt
+    lead = np.maximum(np.abs(v) * dt, v**2 / (2.0 * gen3.ACCELERATION_LIMIT))
+    return ref[:-1] + np.sign(v) * lead
+
+
+def servo_lag(model: mujoco.MjModel) -> np.ndarray:
+    """Per arm joint, the lag ``kd / kp`` (s) of the PD servo ``kp (q_ref - q) - kd qd``.
+
+    Following a set point moving at speed v, such a servo trails it by ``kd v / kp``, i.e. by
+    ``kd / kp`` seconds. The joints' lags differ, so without compensation they bend the straight
+    down-stroke and the face lands on the nail's edge ~2 cm off.
+    """
+    kp = -model.actuator_biasprm[:7, 1]
+    kd = -model.actuator_biasprm[:7, 2]
+    return np.where(kp > 0, kd / np.where(kp > 0, kp, 1.0), 0.0)
 
 
 class DPPCPController:
@@ -179,6 +223,7 @@ class DPPCPController:
         """Plan for every env (or ``env_ids``) from its nail target; call after ``env.reset``."""
         if self._ik is None or self._ik.model is not env.model:
             self._ik = DifferentialIK(env.model, env.default_qpos, self.cfg)
+            self._lag = servo_lag(env.model)
         n = env.num_envs
         steps = int(env.cfg.episode_steps)
         if self.q_plan is None or self.q_plan.shape[:2] != (n, steps):
@@ -189,7 +234,7 @@ class DPPCPController:
         targets = env.targets()
         for i in ids:
             segments = plan(self._ik, targets[i], self.cfg, gen3.VELOCITY_LIMIT)
-            self.q_plan[i] = joint_schedule(segments, self.cfg.pause, env.cfg.control_dt, steps)
+            self.q_plan[i] = joint_targets(segments, self.cfg.pause, env.cfg.control_dt, steps, self._lag)
             self.strike_start[i] = segments[0].duration + self.cfg.pause
             self.step_count[i] = 0
 

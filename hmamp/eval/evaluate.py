@@ -102,19 +102,47 @@ def find_policy_file(run_dir: str | Path) -> Path:
     raise UserError("run folder holds no policy.pt or checkpoint", str(run))
 
 
+def policy_from_checkpoint(path: Path, obs_layout) -> Any:
+    """The deterministic actor of a training checkpoint (``checkpoint.pt``), as ``policy.pt`` would hold it."""
+    import torch
+
+    from hmamp.learn.checkpoint import load_checkpoint
+    from hmamp.learn.policy import Policy
+
+    state = load_checkpoint(path, obs_layout)
+    try:
+        actor = state["ppo"]["actor_state_dict"]
+        ppo_cfg = state["config"]["ppo"]
+        layout = state["obs_layout"]
+        dim = sum(int(s) for _, s in layout)
+        mean = actor.get("obs_normalizer._mean")
+        std = actor.get("obs_normalizer._std")
+        data = {
+            "obs_layout": layout,
+            "obs_dim": dim,
+            "action_dim": 7,
+            "hidden_dims": ppo_cfg["actor_hidden_dims"],
+            "activation": ppo_cfg["activation"],
+            "mlp": {k[len("mlp."):]: v for k, v in actor.items() if k.startswith("mlp.")},
+            "obs_mean": mean if mean is not None else torch.zeros(dim),
+            "obs_std": std if std is not None else torch.ones(dim),
+            "obs_eps": 1e-2 if mean is not None else 0.0,  # rsl_rl EmpiricalNormalization's eps
+            "config": state["config"],
+        }
+    except (KeyError, TypeError, ValueError) as e:
+        raise UserError(f"checkpoint holds no actor: {e}", str(path)) from None
+    return Policy(data, str(path))
+
+
 def load_policy_file(path: Path, obs_layout) -> Any:
     """A policy from ``policy.pt`` or from a training checkpoint, refused on another obs layout."""
-    from hmamp.learn import policy as learn_policy
+    from hmamp.learn.checkpoint import load_torch
+    from hmamp.learn.policy import load_policy
 
-    try:
-        return learn_policy.load_policy(path, obs_layout=obs_layout)
-    except UserError as e:
-        if "not an hmamp policy file" not in e.what:
-            raise
-    from_checkpoint = getattr(learn_policy, "policy_from_checkpoint", None)
-    if from_checkpoint is None:
-        raise UserError("not an hmamp policy file (export one with policy.pt)", str(path))
-    return from_checkpoint(path, obs_layout=obs_layout)
+    kind = load_torch(path, "policy").get("format")
+    if kind == "hmamp-checkpoint":
+        return policy_from_checkpoint(path, obs_layout)
+    return load_policy(path, obs_layout=obs_layout)
 
 
 def make_controller(method: str, env_obs_layout, run: str | None = None, policy: str | None = None):
@@ -140,9 +168,7 @@ def make_controller(method: str, env_obs_layout, run: str | None = None, policy:
 
 def nail_placements(env_cfg, n: int, seed: int) -> np.ndarray:
     """``(n, 2)`` nail (x, y) positions, m, uniform over the env's nail region, from ``seed`` only."""
-    from hmamp.sim.env import nail_region
-
-    (x0, x1), (y0, y1) = nail_region(env_cfg)
+    (x0, x1), (y0, y1) = env_cfg.nail_x, env_cfg.nail_y
     rng = np.random.default_rng([seed, 0x4E41494C])  # a stream of its own: "NAIL"
     return np.stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)], axis=1)
 

@@ -47,10 +47,10 @@ METHOD_COLOR = {"hmamp": "tab:blue", "dppcp": "tab:orange", "rl-noamp": "tab:gre
 # metrics.csv columns of the trainer, matched by name fragments (first match wins).
 CURVE_COLUMNS = {
     "iteration": ("iteration", "iter", "step"),
-    "reach": ("reward/reach", "reach", "distance", "r_d", "dist"),
-    "force": ("reward/force", "knock_force", "force", "r_f", "knock"),
-    "disc_loss": ("disc/loss", "disc_loss", "discriminator_loss", "amp_loss", "d_loss"),
-    "grad_pen": ("grad_pen", "gradient_penalty", "disc/gp", "gp"),
+    "reach": ("reward/distance", "reward/reach", "reach", "distance"),
+    "force": ("reward/force", "knock_force", "force"),
+    "disc_loss": ("amp/disc_loss", "disc_loss", "discriminator_loss", "amp_loss"),
+    "grad_pen": ("amp/grad_penalty", "grad_penalty", "gradient_penalty", "grad_pen"),
 }
 
 
@@ -244,7 +244,9 @@ def fig_head_paths(evals: Sequence[dict], path: Path, max_paths: int = 10) -> No
 
 
 def fig_nail_force(evals: Sequence[dict], path: Path) -> None:
-    """(d) Nail force per control step around the knock: step-mean |F| and peak F, mean over trials."""
+    """(d) Nail force per control step up to the knock: step-mean |F| and peak |F|, mean over the
+    trials that touched the nail. The impact lasts a few ms inside one 20 ms step, so each bar
+    spans the control step it was measured in."""
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharex=True)
     drawn = False
@@ -252,27 +254,31 @@ def fig_nail_force(evals: Sequence[dict], path: Path) -> None:
         color = METHOD_COLOR.get(e["method"], None)
         series: dict[float, list[tuple[float, float]]] = {}
         for tr in e.get("traces", []):
+            if not tr["force_peak"] or max(tr["force_peak"]) <= 0:
+                continue  # never touched the nail
             for t, fm, fp in zip(tr["force_t"], tr["force_mean"], tr["force_peak"]):
                 series.setdefault(round(t, 4), []).append((float(np.linalg.norm(fm)), float(fp)))
         if not series:
             continue
         ts = np.array(sorted(series))
+        dt = float(np.min(np.diff(ts))) if len(ts) > 1 else 0.02
+        edges = np.append(ts - dt, ts[-1])
         mean = np.array([np.mean([v[0] for v in series[t]]) for t in ts])
         peak = np.array([np.mean([v[1] for v in series[t]]) for t in ts])
         label = METHOD_LABEL.get(e["method"], e["method"])
-        axes[0].step(ts, mean, where="post", color=color, label=label)
-        axes[1].step(ts, peak, where="post", color=color, label=label)
+        axes[0].stairs(mean, edges, color=color, label=label, lw=1.5)
+        axes[1].stairs(peak, edges, color=color, label=label, lw=1.5)
         drawn = True
     axes[0].set_title("step-mean nail force |∫F dt| / dt")
     axes[1].set_title("peak nail force within the step")
     for ax in axes:
-        ax.set_xlabel("time from the knock step, s")
+        ax.set_xlabel("time to the end of the knock step, s")
         ax.set_ylabel("N")
         ax.grid(alpha=0.3)
         if drawn:
             ax.legend(fontsize=8)
         else:
-            _no_data(ax, "no evaluation traces")
+            _no_data(ax, "no knocks in the evaluation traces")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -352,18 +358,18 @@ def write_report(
         fig_curves(runs, ("disc_loss", "grad_pen"), ("discriminator loss", "gradient penalty"), tmp / "discriminator.png")
         fig_head_paths(docs, tmp / "head_paths.png")
         fig_nail_force(docs, tmp / "nail_force.png")
+        for e in docs:
+            (tmp / f"eval_{e['method']}.json").write_text(json.dumps(e) + "\n")
         made: dict[str, str] = {}
         page_notes = list(notes)
         if videos:
             for e in docs:
                 name = f"{e['method']}.mp4"
-                why = strike_video(e, tmp / name)
+                why = render_video(tmp / f"eval_{e['method']}.json", tmp / name)
                 if why is None:
                     made[e["method"]] = name
                 else:
                     page_notes.append(f"No video for {METHOD_LABEL.get(e['method'], e['method'])}: {why}.")
-        for e in docs:
-            (tmp / f"eval_{e['method']}.json").write_text(json.dumps(e) + "\n")
         md, page = _page(docs, runs, made, page_notes)
         (tmp / "index.md").write_text(md)
         (tmp / "index.html").write_text(page)
@@ -379,3 +385,103 @@ def write_report(
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
     return out
+
+
+# ------------------------------------------------------------------------------------------ video
+
+
+def strike_video(doc: dict, path: Path, size: tuple[int, int] = (480, 360), tail_s: float = 0.4) -> str | None:
+    """Replay the first trial of an evaluation in one environment and write it as an MP4.
+
+    Returns None on success, else why there is no video (no GL, no ffmpeg, no controller).
+    """
+    import dataclasses
+
+    try:
+        import imageio_ffmpeg
+        import mujoco
+    except ImportError as e:
+        return f"missing {e.name}"
+    from hmamp.eval import evaluate as ev
+    from hmamp.sim.env import EnvConfig, HammerEnv
+
+    if not doc.get("per_trial"):
+        return "no trials"
+    env_keys = {f.name for f in dataclasses.fields(EnvConfig)}
+    settings = {k: v for k, v in doc.get("env", {}).items() if k in env_keys}
+    env = HammerEnv(dataclasses.replace(EnvConfig(), **{**settings, "num_envs": 1}))
+    try:
+        policy = None if doc["method"] == "dppcp" else doc.get("source")
+        controller, _ = ev.make_controller(doc["method"], env.obs_layout, policy=policy)
+    except UserError as e:
+        return e.line()
+    first = doc["per_trial"][0]
+    obs = env.reset(seed=int(doc.get("seed", 0)), nail_xy=np.array([[first["nail_x"], first["nail_y"]]]))
+    controller.reset(env)
+    try:
+        renderer = mujoco.Renderer(env.model, height=size[1], width=size[0])
+    except Exception as e:  # no OpenGL context on this machine
+        return f"no offscreen OpenGL ({type(e).__name__}: {str(e)[:80]}); set MUJOCO_GL=egl or osmesa"
+    data = mujoco.MjData(env.model)
+    camera = mujoco.MjvCamera()
+    camera.lookat[:] = [first["nail_x"] * 0.6, first["nail_y"] * 0.5, 0.05]
+    camera.distance, camera.azimuth, camera.elevation = 1.6, 120.0, -15.0
+    fps = int(round(1.0 / env.cfg.control_dt))
+    frames: list[np.ndarray] = []
+
+    def grab() -> None:
+        be = env.backend
+        mujoco.mj_setState(be.models[0], data, be._state[0], be._spec)
+        model = be.models[0]
+        for b in np.flatnonzero(model.body_mocapid >= 0):
+            data.mocap_pos[model.body_mocapid[b]] = model.body_pos[b]
+        mujoco.mj_forward(model, data)
+        renderer.update_scene(data, camera)
+        frames.append(renderer.render().copy())
+
+    grab()
+    for _ in range(env.cfg.episode_steps):
+        obs, _, term, trunc, _ = env.step(controller.act(obs, env))
+        if term[0] or trunc[0]:
+            break  # the env has auto-reset: keep the last pre-reset frame
+        grab()
+    frames += [frames[-1]] * int(tail_s * fps)
+    renderer.close()
+    writer = imageio_ffmpeg.write_frames(str(path), size, fps=fps, quality=6, macro_block_size=8)
+    writer.send(None)
+    for f in frames:
+        writer.send(np.ascontiguousarray(f))
+    writer.close()
+    return None
+
+
+def render_video(eval_json: Path, mp4: Path) -> str | None:
+    """:func:`strike_video` of an evaluation file; None on success, else why there is no video.
+
+    MuJoCo picks its OpenGL platform when it is first imported. If this process's MuJoCo has no
+    offscreen context (imported without ``MUJOCO_GL``, so it tried a window system), the video
+    is made in a fresh Python process with ``MUJOCO_GL=egl``.
+    """
+    import subprocess
+    import sys
+
+    if "mujoco" not in sys.modules:
+        os.environ.setdefault("MUJOCO_GL", "egl")
+    why = strike_video(json.loads(Path(eval_json).read_text()), Path(mp4))
+    if why is None or not why.startswith("no offscreen OpenGL"):
+        return why
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    cmd = [sys.executable, "-m", "hmamp.eval.report", str(eval_json), str(mp4)]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        lines = (done.stderr or done.stdout).strip().splitlines()
+        return lines[-1][:200] if lines else f"renderer exited with {done.returncode}"
+    return done.stdout.strip() or None
+
+
+if __name__ == "__main__":  # python -m hmamp.eval.report EVAL_JSON OUT_MP4 (used by render_video)
+    import sys
+
+    reason = strike_video(json.loads(Path(sys.argv[1]).read_text()), Path(sys.argv[2]))
+    if reason:
+        print(reason)
