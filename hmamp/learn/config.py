@@ -21,7 +21,7 @@ class PPOConfig:
     critic_hidden_dims: tuple[int, ...] = (512, 256, 128)
     activation: str = "elu"
     obs_normalization: bool = True
-    init_std: float = 0.5  # initial action std (actions are scaled by 0.5 rad in the env)
+    init_std: float = 1.0  # initial action std (the env scales actions by 0.5 rad)
     min_std: float = 0.05  # the std floor: the learnable std is clamped to [min_std, max_std]
     max_std: float = 2.0
     num_learning_epochs: int = 5
@@ -76,7 +76,7 @@ class TrainConfig:
 
 
 def _quick() -> TrainConfig:
-    cfg = TrainConfig(env=EnvConfig(num_envs=16), num_iterations=5, num_steps_per_env=16, save_interval=5)
+    cfg = TrainConfig(env=EnvConfig(num_envs=16), num_iterations=10, num_steps_per_env=24, save_interval=5)
     cfg.ppo.num_learning_epochs = 2
     cfg.ppo.num_mini_batches = 2
     cfg.amp.batch_size = 128

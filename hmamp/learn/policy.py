@@ -80,8 +80,24 @@ def export_policy(
     config: dict | None = None,
 ) -> None:
     """Write ``policy.pt`` atomically (weights only, loadable with ``weights_only=True``)."""
+    save_torch(path, policy_data(mlp.state_dict(), obs_mean, obs_std, obs_eps, obs_layout, hidden_dims, activation,
+                                 action_dim, config))
+
+
+def policy_data(
+    mlp_state: dict[str, torch.Tensor],
+    obs_mean: torch.Tensor,
+    obs_std: torch.Tensor,
+    obs_eps: float,
+    obs_layout: Layout,
+    hidden_dims: list[int] | tuple[int, ...],
+    activation: str,
+    action_dim: int,
+    config: dict | None = None,
+) -> dict:
+    """The plain dict stored in ``policy.pt``."""
     layout = layout_list(obs_layout)
-    data = {
+    return {
         "format": POLICY_FORMAT,
         "version": POLICY_VERSION,
         "obs_layout": layout,
@@ -89,13 +105,12 @@ def export_policy(
         "action_dim": int(action_dim),
         "hidden_dims": [int(h) for h in hidden_dims],
         "activation": activation,
-        "mlp": {k: v.detach().cpu().clone() for k, v in mlp.state_dict().items()},
+        "mlp": {k: v.detach().cpu().clone() for k, v in mlp_state.items()},
         "obs_mean": obs_mean.detach().cpu().float().reshape(-1).clone(),
         "obs_std": obs_std.detach().cpu().float().reshape(-1).clone(),
         "obs_eps": float(obs_eps),
         "config": config or {},
     }
-    save_torch(path, data)
 
 
 def load_policy(path: str | Path, obs_layout: Layout | None = None) -> Policy:
@@ -109,3 +124,30 @@ def load_policy(path: str | Path, obs_layout: Layout | None = None) -> Policy:
     if obs_layout is not None:
         check_layout(policy.obs_layout, obs_layout, str(path))
     return policy
+
+
+def policy_from_checkpoint(path: str | Path, obs_layout: Layout | None = None) -> Policy:
+    """The deterministic policy inside a training checkpoint (``checkpoint.pt`` of a run)."""
+    from rsl_rl.modules import EmpiricalNormalization
+
+    from hmamp.learn.checkpoint import load_checkpoint
+
+    state = load_checkpoint(path, obs_layout)
+    try:
+        actor = state["ppo"]["actor_state_dict"]
+        ppo = state["config"]["ppo"]
+        layout = state["obs_layout"]
+        dim = sum(int(s) for _, s in layout)
+        mlp = {k[len("mlp."):]: v for k, v in actor.items() if k.startswith("mlp.")}
+        if ppo["obs_normalization"]:
+            mean, std = actor["obs_normalizer._mean"], actor["obs_normalizer._std"]
+            eps = EmpiricalNormalization(1).eps  # rsl-rl's default, which the trainer uses
+        else:
+            mean, std, eps = torch.zeros(dim), torch.ones(dim), 0.0
+        last_layer = max(int(k.split(".")[0]) for k in mlp)
+        action_dim = int(mlp[f"{last_layer}.bias"].shape[0])
+        data = policy_data(mlp, mean, std, eps, layout, ppo["actor_hidden_dims"], ppo["activation"], action_dim,
+                           state["config"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise UserError(f"malformed checkpoint: {str(e).splitlines()[0][:120]}", str(path)) from None
+    return Policy(data, str(path))

@@ -11,12 +11,13 @@ Per iteration (SPEC section 4):
 
 With ``style_weight = 0`` (RL-noAMP) no discriminator is built and no features are computed.
 A run folder holds ``config.yaml``, ``checkpoint.pt`` (atomic), TensorBoard events,
-``metrics.jsonl`` (one JSON object of scalars per iteration) and, at the end, ``policy.pt``.
+``metrics.csv`` (the same scalars, one row per iteration) and, at the end, ``policy.pt``.
 """
 
 from __future__ import annotations
 
-import json
+import csv
+import io
 import math
 import os
 import time
@@ -39,13 +40,16 @@ from hmamp.learn.amp import AMP
 from hmamp.learn.checkpoint import layout_list, load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from hmamp.learn.config import TrainConfig, validate
 from hmamp.learn.policy import export_policy
+from hmamp.motion.clip import default_motion_paths, load_clips
+from hmamp.motion.dataset import MotionDataset
+from hmamp.motion.features import FEATURE_DIM, amp_features
 from hmamp.progress import bar
 from hmamp.sim.env import HammerEnv
 
 CONFIG_FILE = "config.yaml"
 CHECKPOINT_FILE = "checkpoint.pt"
 POLICY_FILE = "policy.pt"
-METRICS_FILE = "metrics.jsonl"
+METRICS_FILE = "metrics.csv"
 OBS_GROUPS = {"actor": ["policy"], "critic": ["policy"]}
 
 
@@ -69,16 +73,18 @@ class AMPRunner:
 
     Args:
         cfg: the full training config.
-        out_dir: run folder (created); ``None`` writes nothing (tests, benchmarks).
+        out_dir: run folder (must exist when logging starts: :func:`start_run` makes it);
+            ``None`` writes nothing (tests, benchmarks).
         progress: show a tqdm bar.
     """
 
     def __init__(self, cfg: TrainConfig, out_dir: str | Path | None = None, progress: bool = True) -> None:
         self.cfg = validate(cfg)
-        self.out_dir = ensure_writable_dir(out_dir) if out_dir is not None else None
+        self.out_dir = Path(out_dir) if out_dir is not None else None
         self.progress = progress
         self.device = resolve_device(cfg.device)
-        torch.set_num_threads(cfg.torch_threads or os.cpu_count() or 1)
+        self.torch_threads = cfg.torch_threads or min(os.cpu_count() or 1, 8)
+        torch.set_num_threads(self.torch_threads)
         _seed_everything(cfg.seed)
 
         self.env = HammerEnv(cfg.env, seed=cfg.seed)
@@ -113,14 +119,11 @@ class AMPRunner:
         self._ep_len = np.zeros(self.num_envs, np.int64)
         self._recent: deque[dict[str, float]] = deque(maxlen=max(100, self.num_envs))
         self._writer = None
+        self._metrics: MetricsCSV | None = None
 
     # --- construction helpers -------------------------------------------------------------------
 
     def _build_amp(self) -> AMP:
-        from hmamp.motion.clip import default_motion_paths, load_clips
-        from hmamp.motion.dataset import MotionDataset
-        from hmamp.motion.features import FEATURE_DIM
-
         a = self.cfg.amp
         clips = load_clips(self.cfg.motions or default_motion_paths())
         self.motion = MotionDataset(clips, dt=float(self.cfg.env.control_dt), history=a.history, device=self.device)
@@ -135,8 +138,6 @@ class AMPRunner:
         return TensorDict({"policy": t}, batch_size=[t.shape[0]], device=self.device)
 
     def _features(self, keypoints: np.ndarray, target: np.ndarray) -> torch.Tensor:
-        from hmamp.motion.features import amp_features
-
         return torch.from_numpy(amp_features(keypoints, target)).to(self.device)
 
     def _reset_history(self, mask: np.ndarray) -> None:
@@ -154,41 +155,74 @@ class AMPRunner:
     # --- one iteration --------------------------------------------------------------------------
 
     def collect(self) -> dict[str, float]:
-        """One rollout into PPO's storage, then the returns; per-step means and timings."""
+        """One rollout into PPO's storage, then the returns; per-step means and timings.
+
+        The style reward of every step is computed after the rollout, in one batch with the same
+        (unchanged) discriminator, and added to the stored rewards: the same numbers as scoring
+        step by step, at a fraction of the cost of 24 small forward passes of a [1024, 512] MLP.
+        """
         cfg, n, steps = self.cfg, self.num_envs, self.cfg.num_steps_per_env
-        goal = torch.zeros(steps, n)
-        style = torch.zeros(steps, n)
-        d_pol = torch.zeros(steps, n)
-        env_s = 0.0
-        self.alg.train_mode()
-        with torch.inference_mode():
-            for t in range(steps):
-                actions = self.alg.act(self.obs)
-                t0 = time.perf_counter()
-                obs, r_goal, terminated, truncated, info = self.env.step(actions.cpu().numpy())
-                env_s += time.perf_counter() - t0
-                done = np.logical_or(terminated, truncated)
-                goal[t] = torch.as_tensor(r_goal, dtype=torch.float32)
-                if self.amp is not None:
-                    frame = self._features(info["keypoints"], info["target"])
-                    windows = torch.cat([self.history[:, 1:], frame[:, None, :]], dim=1)
-                    r_s, d = self.amp.style_reward(windows)
-                    self.amp.record(windows)
-                    self.history = windows
-                    self._reset_history(done)
-                    style[t], d_pol[t] = r_s.cpu(), d.cpu()
-                reward = mix_rewards(goal[t], style[t], cfg.goal_weight, cfg.style_weight, self.reward_scale)
-                self.obs = self._obs(obs)
-                time_outs = torch.as_tensor(np.logical_and(truncated, ~terminated), device=self.device)
-                self.alg.process_env_step(self.obs, reward.to(self.device), torch.as_tensor(done, device=self.device),
-                                          {"time_outs": time_outs})
-                self._track_episodes(info, done, style[t].numpy())
-            self.alg.compute_returns(self.obs)
-        self.last_rollout = {"goal": goal, "style": style}
-        out = {"reward/goal": float(goal.mean()), "time/env_s": env_s}
+        windows = None
         if self.amp is not None:
-            out.update({"reward/style": float(style.mean()), "amp/D_policy_rollout": float(d_pol.mean())})
+            windows = torch.zeros(steps, n, cfg.amp.history + 1, FEATURE_DIM, device=self.device)
+        self.alg.train_mode()
+        # One torch thread while MuJoCo steps: idle OpenMP workers spinning between the small
+        # per-step forward passes steal the cores from the physics threads (2-3x slower rollouts).
+        torch.set_num_threads(1)
+        try:
+            with torch.inference_mode():
+                goal, steps_info, env_s = self._rollout(windows)
+        finally:
+            torch.set_num_threads(self.torch_threads)
+        style = torch.zeros(steps, n)
+        out = {"reward/goal": float(goal.mean()), "time/env_s": env_s}
+        for name in steps_info[0][0].get("reward_terms", {}):
+            out[f"reward/{name}"] = float(np.mean([info["reward_terms"][name] for info, _ in steps_info]))
+        with torch.inference_mode():
+            if windows is not None:
+                flat = windows.reshape(steps * n, -1)
+                r_s, d = self.amp.style_reward(flat)
+                self.amp.record(flat)
+                style = r_s.reshape(steps, n).cpu()
+                self.alg.storage.rewards += (self.reward_scale * cfg.style_weight * r_s).reshape(steps, n, 1)
+                out.update({"reward/style": float(style.mean()), "amp/D_policy_rollout": float(d.mean())})
+            self.alg.compute_returns(self.obs)
+        for t, (info, done) in enumerate(steps_info):
+            self._track_episodes(info, done, style[t].numpy())
+        self.last_rollout = {"goal": goal, "style": style}
         return out
+
+    def _rollout(self, windows: torch.Tensor | None) -> tuple[torch.Tensor, list[tuple[dict, np.ndarray]], float]:
+        """Step all envs ``num_steps_per_env`` times, storing transitions with the goal part of the reward.
+
+        Fills ``windows[t]`` (N, H + 1, F) with each transition's discriminator window when given.
+        Returns the goal rewards (T, N), each step's ``(info, done)`` and the seconds spent in ``env.step``.
+        """
+        cfg, steps = self.cfg, self.cfg.num_steps_per_env
+        goal = torch.zeros(steps, self.num_envs)
+        steps_info: list[tuple[dict, np.ndarray]] = []
+        env_s = 0.0
+        for t in range(steps):
+            actions = self.alg.act(self.obs)
+            t0 = time.perf_counter()
+            obs, r_goal, terminated, truncated, info = self.env.step(actions.cpu().numpy())
+            env_s += time.perf_counter() - t0
+            done = np.logical_or(terminated, truncated)
+            goal[t] = torch.as_tensor(r_goal, dtype=torch.float32)
+            if windows is not None:
+                # the window of this transition: the previous H frames + the (pre-reset) frame reached
+                frame = self._features(info["keypoints"], info["target"])
+                windows[t] = torch.cat([self.history[:, 1:], frame[:, None, :]], dim=1)
+                self.history = windows[t].clone()
+                self._reset_history(done)
+            # the goal part now; collect() adds the style part once the whole rollout is scored
+            reward = mix_rewards(goal[t], torch.zeros_like(goal[t]), cfg.goal_weight, 0.0, self.reward_scale)
+            self.obs = self._obs(obs)
+            time_outs = torch.as_tensor(np.logical_and(truncated, ~terminated), device=self.device)
+            self.alg.process_env_step(self.obs, reward.to(self.device), torch.as_tensor(done, device=self.device),
+                                      {"time_outs": time_outs})
+            steps_info.append((info, done))
+        return goal, steps_info, env_s
 
     def _track_episodes(self, info: dict, done: np.ndarray, r_style: np.ndarray) -> None:
         terms = dict(info.get("reward_terms", {}))
@@ -220,7 +254,7 @@ class AMPRunner:
         t2 = time.perf_counter()
         out.update({f"ppo/{k}": float(v) for k, v in losses.items()})
         out["ppo/learning_rate"] = float(self.alg.learning_rate)
-        out["ppo/action_std"] = float(self.alg.actor.distribution.std_param.clamp(
+        out["ppo/action_std"] = float(self.alg.actor.distribution.std_param.detach().clamp(
             self.cfg.ppo.min_std, self.cfg.ppo.max_std).mean())
         out["time/disc_s"] = t1 - t0
         out["time/ppo_s"] = t2 - t1
@@ -288,8 +322,9 @@ class AMPRunner:
         for k, v in stats.items():
             if k not in ("iteration",) and isinstance(v, (int, float)) and math.isfinite(v):
                 self._writer.add_scalar(k, v, self.iteration)
-        with open(self.out_dir / METRICS_FILE, "a") as f:  # one write per line: a kill truncates at most it
-            f.write(json.dumps(stats) + "\n")
+        if self._metrics is None:
+            self._metrics = MetricsCSV(self.out_dir / METRICS_FILE, keep_until=self.iteration - 1)
+        self._metrics.append(stats)
 
     # --- checkpoints and export -----------------------------------------------------------------
 
@@ -368,7 +403,8 @@ def start_run(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> A
     out = Path(out_dir)
     if (out / CONFIG_FILE).exists() or (out / CHECKPOINT_FILE).exists():
         raise UserError("run folder already holds a run; use --resume or another --out", str(out))
-    runner = AMPRunner(cfg, out, progress)
+    runner = AMPRunner(cfg, out, progress)  # bad options fail here, before the folder is made
+    ensure_writable_dir(out)
     config_io.save(cfg, out / CONFIG_FILE)
     return runner
 
@@ -376,6 +412,8 @@ def start_run(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> A
 def resume_run(out_dir: str | Path, num_iterations: int | None = None, progress: bool = True) -> AMPRunner:
     """Continue the run in ``out_dir`` from its last checkpoint (or from scratch if none was written)."""
     out = Path(out_dir)
+    for stray in out.glob(f".{CHECKPOINT_FILE}.*.tmp"):  # a checkpoint write cut by a kill
+        stray.unlink()
     cfg = load_config(out / CONFIG_FILE)
     if num_iterations is not None:
         cfg.num_iterations = num_iterations
@@ -383,7 +421,7 @@ def resume_run(out_dir: str | Path, num_iterations: int | None = None, progress:
     runner = AMPRunner(cfg, out, progress)
     if (out / CHECKPOINT_FILE).exists():
         runner.load(out / CHECKPOINT_FILE)
-    _truncate_metrics(out / METRICS_FILE, runner.iteration)
+    MetricsCSV(out / METRICS_FILE, keep_until=runner.iteration)  # drop rows logged after the checkpoint
     return runner
 
 
@@ -394,19 +432,50 @@ def load_config(path: Path) -> TrainConfig:
         raise UserError(f"incomplete config: {e}", str(path)) from None
 
 
-def _truncate_metrics(path: Path, iteration: int) -> None:
-    """Keep the metrics of iterations up to the checkpoint (a killed session may have written more)."""
-    if not path.exists():
-        return
-    kept = []
-    for line in path.read_text().splitlines():
-        try:
-            row = json.loads(line)
-        except json.JSONDecodeError:
-            continue  # a line cut by the kill
-        if isinstance(row, dict) and row.get("iteration", math.inf) <= iteration:
-            kept.append(line)
-    write_text(path, "".join(line + "\n" for line in kept))
+class MetricsCSV:
+    """``metrics.csv``: one row of scalars per iteration, for plots without TensorBoard.
+
+    Rows are appended; when a row brings new columns (episode statistics appear once the first
+    episodes end) the file is rewritten atomically with the wider header. Opening it keeps only
+    the rows of iterations ``<= keep_until`` (a killed session may have logged past its checkpoint;
+    a line cut by the kill is dropped).
+    """
+
+    def __init__(self, path: Path, keep_until: int) -> None:
+        self.path = path
+        self.rows: list[dict[str, str]] = []
+        self.columns: list[str] = []
+        if path.exists():
+            with open(path, newline="") as f:
+                reader = csv.DictReader(f)
+                self.columns = list(reader.fieldnames or [])
+                for row in reader:
+                    try:
+                        it = int(float(row.get("iteration") or "nan"))
+                    except ValueError:
+                        continue
+                    if it <= keep_until and None not in row.values():
+                        self.rows.append(row)
+            self._rewrite()
+
+    def append(self, stats: dict[str, float]) -> None:
+        row = {k: repr(float(v)) if isinstance(v, float) else str(v) for k, v in stats.items()}
+        self.rows.append(row)
+        new = [k for k in row if k not in self.columns]
+        if new or not self.path.exists():
+            self.columns = (["iteration"] if "iteration" not in self.columns else []) + self.columns
+            self.columns += [k for k in new if k not in self.columns]
+            self._rewrite()
+        else:
+            with open(self.path, "a", newline="") as f:
+                csv.DictWriter(f, self.columns, restval="").writerow(row)
+
+    def _rewrite(self) -> None:
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, self.columns, restval="")
+        writer.writeheader()
+        writer.writerows(self.rows)
+        write_text(self.path, buf.getvalue())
 
 
 def _seed_everything(seed: int) -> None:

@@ -1,0 +1,154 @@
+"""Time-to-skill benchmark (not a test): wall-clock minutes of training until a human-like knock.
+
+Trains a preset (default ``cpu``) on the published clips and, every ``--eval-minutes`` of training
+wall time, evaluates the deterministic policy on ``--trials`` fresh random nail positions (the
+training environment settings: randomization, observation noise, speed limits). The skill is
+reached when, over those trials,
+
+* knock success >= 95 %,
+* a human-like swing in >= 95 % of the trials: the head rises >= 0.15 m above its start height
+  before the knock (``hmamp.eval.metrics.BACKSWING_RISE``),
+* the mean discrete Frechet distance of the head path to the five human clips' paths is at most
+  half that of an RL-noAMP run of the same budget (trained first, unless ``--baseline-frechet``).
+
+Evaluation time is not counted as training time. Also reports the training throughput (env steps/s
+including updates) against the env-only throughput of the same run (goal >= 0.5).
+
+    python benchmarks/time_to_skill.py --minutes 10 --out runs/time_to_skill --json runs/tts.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hmamp import config as config_io
+from hmamp.eval import evaluate as ev
+from hmamp.eval.metrics import BACKSWING_RISE
+from hmamp.fileio import write_json
+from hmamp.learn.config import preset, validate
+from hmamp.learn.policy import load_policy
+from hmamp.learn.runner import AMPRunner
+
+MOTIONS = Path(__file__).resolve().parents[2] / "shared/datasets/hammer_motions"
+SUCCESS_GOAL = 0.95
+SWING_GOAL = 0.95
+FRECHET_RATIO_GOAL = 0.5
+
+
+def evaluate(runner: AMPRunner, out: Path, trials: int, seed: int, humans) -> dict[str, float]:
+    """Export the current policy and play ``trials`` episodes on fresh nail positions."""
+    path = out / f"policy_it{runner.iteration:06d}.pt"
+    runner.export(path)
+    env_cfg = dataclasses.replace(runner.cfg.env, num_envs=min(trials, 100))
+    controller = ev.PolicyController(load_policy(path, obs_layout=runner.obs_layout))
+    placements = ev.nail_placements(env_cfg, trials, seed)
+    result = ev.run_trials(controller, env_cfg, placements, seed, humans, show_progress=False)
+    success = np.array([t.metrics.success for t in result])
+    rise = np.array([t.metrics.head_rise for t in result])
+    frechet = np.array([t.metrics.frechet for t in result], dtype=np.float64)
+    return {
+        "iteration": runner.iteration,
+        "train_minutes": runner.elapsed_s / 60.0,
+        "env_steps": runner.total_steps,
+        "success": float(success.mean()),
+        "swing": float((rise >= BACKSWING_RISE).mean()),
+        "head_rise_median_m": float(np.median(rise)),
+        "frechet_m": float(np.nanmean(frechet)) if np.isfinite(frechet).any() else float("nan"),
+    }
+
+
+def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, trials: int, seed: int, humans,
+                       stop_when=None, label: str = "") -> tuple[list[dict], dict[str, float]]:
+    """Train for ``minutes`` of training wall time, evaluating every ``eval_minutes`` (and at the end)."""
+    runner = AMPRunner(cfg, None, progress=False)
+    out.mkdir(parents=True, exist_ok=True)
+    evals: list[dict] = []
+    env_s = 0.0
+    next_eval = eval_minutes * 60.0
+    while runner.elapsed_s < minutes * 60.0:
+        stats = runner.step()
+        env_s += stats["time/env_s"]
+        if runner.elapsed_s >= next_eval:
+            next_eval += eval_minutes * 60.0
+            e = evaluate(runner, out, trials, seed, humans)
+            evals.append(e)
+            print(f"{label} {e['train_minutes']:6.2f} min  it {e['iteration']:5d}  success {e['success']:.2f}  "
+                  f"swing {e['swing']:.2f}  rise {e['head_rise_median_m']:.3f} m  frechet {e['frechet_m']:.3f} m",
+                  flush=True)
+            if stop_when is not None and stop_when(e):
+                break
+    if not evals or evals[-1]["iteration"] != runner.iteration:
+        evals.append(evaluate(runner, out, trials, seed, humans))
+    throughput = {
+        "train_steps_per_s": runner.total_steps / max(runner.elapsed_s, 1e-9),
+        "env_only_steps_per_s": runner.total_steps / max(env_s, 1e-9),
+    }
+    throughput["ratio"] = throughput["train_steps_per_s"] / throughput["env_only_steps_per_s"]
+    return evals, throughput
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--preset", default="cpu")
+    p.add_argument("--motions", nargs="+", default=[str(MOTIONS)])
+    p.add_argument("--minutes", type=float, default=10.0, help="training budget per run, minutes")
+    p.add_argument("--eval-minutes", type=float, default=2.0, help="training minutes between evaluations")
+    p.add_argument("--trials", type=int, default=100)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--baseline-frechet", type=float, help="RL-noAMP mean Frechet (m); skips training the baseline")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config overrides (both runs)")
+    p.add_argument("--out", default="runs/time_to_skill")
+    p.add_argument("--json", help="write the figures here")
+    args = p.parse_args(argv)
+
+    cfg = config_io.override(preset(args.preset), args.set)
+    cfg.motions = list(args.motions)
+    cfg.num_iterations = 10**9  # the budget is wall time
+    validate(cfg)
+    humans = ev.human_head_paths(args.motions)
+    out = Path(args.out)
+    report: dict = {"preset": args.preset, "overrides": args.set, "minutes": args.minutes, "trials": args.trials,
+                    "config": config_io.to_dict(cfg)}
+
+    baseline = args.baseline_frechet
+    if baseline is None:
+        b_cfg = dataclasses.replace(cfg, style_weight=0.0)
+        b_evals, b_tp = train_and_evaluate(b_cfg, out / "rl_noamp", args.minutes, args.minutes, args.trials,
+                                           args.seed, humans, label="rl-noamp")
+        baseline = b_evals[-1]["frechet_m"]
+        report["rl_noamp"] = {"evaluations": b_evals, "throughput": b_tp}
+    report["baseline_frechet_m"] = baseline
+
+    def skilled(e: dict) -> bool:
+        human_like = np.isfinite(baseline) and e["frechet_m"] <= FRECHET_RATIO_GOAL * baseline
+        return e["success"] >= SUCCESS_GOAL and e["swing"] >= SWING_GOAL and bool(human_like)
+
+    t0 = time.time()
+    evals, tp = train_and_evaluate(cfg, out / "hmamp", args.minutes, args.eval_minutes, args.trials, args.seed,
+                                   humans, stop_when=skilled, label="hmamp")
+    reached = next((e for e in evals if skilled(e)), None)
+    report["hmamp"] = {"evaluations": evals, "throughput": tp, "wall_minutes_with_eval": (time.time() - t0) / 60}
+    report["time_to_skill_minutes"] = reached["train_minutes"] if reached else None
+    if reached:
+        print(f"skill reached after {reached['train_minutes']:.1f} training minutes ({reached['env_steps']} env steps)")
+    else:
+        print(f"skill not reached within {args.minutes:g} training minutes")
+    print(f"throughput: {tp['train_steps_per_s']:.0f} env steps/s training, {tp['env_only_steps_per_s']:.0f} env-only "
+          f"(ratio {tp['ratio']:.2f}, goal >= 0.5); RL-noAMP Frechet {baseline:.3f} m")
+    if args.json:
+        write_json(args.json, report)
+    else:
+        json.dump({k: report[k] for k in ("time_to_skill_minutes", "baseline_frechet_m")}, sys.stdout)
+        print()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,189 @@
+"""Training runner on the real HammerEnv: configs, reward mixing, run files, kill-and-resume."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from hmamp import config as config_io
+from hmamp.cli import main
+from hmamp.errors import UserError
+from hmamp.learn.checkpoint import load_checkpoint, save_checkpoint
+from hmamp.learn.config import PRESETS, TrainConfig, preset
+from hmamp.learn.policy import load_policy, policy_from_checkpoint
+from hmamp.learn.runner import AMPRunner, mix_rewards
+
+ROOT = Path(__file__).resolve().parents[1]
+MOTIONS = Path(__file__).resolve().parents[2] / "shared/datasets/hammer_motions"
+# A tiny run: few envs, short rollouts, one PPO epoch; the networks keep their specified sizes.
+TINY = ["num_steps_per_env=4", "ppo.num_learning_epochs=1", "ppo.num_mini_batches=2",
+        "amp.batch_size=64", "amp.num_updates=1", "amp.replay_size=2000", "torch_threads=1"]
+
+
+def tiny_config(style_weight: float = 0.4, num_envs: int = 4) -> TrainConfig:
+    cfg = config_io.override(preset("quick"), TINY + [f"style_weight={style_weight}", "num_iterations=2"])
+    return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, num_envs=num_envs))
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def train(args: list[str]) -> int:
+    return main(["train", "--no-progress", "--preset", "quick", "--num-envs", "4"]
+                + [a for s in TINY for a in ("--set", s)] + args)
+
+
+def test_presets_and_strict_overrides(tmp_path):
+    for name in PRESETS:
+        cfg = preset(name)
+        assert cfg.ppo.actor_hidden_dims == (512, 256, 128) and cfg.amp.hidden_dims == (1024, 512)
+    assert preset("paper").env.num_envs == 2048 and preset("paper").amp.grad_penalty == 10.0
+    cfg = config_io.override(preset("cpu"), ["amp.learning_rate=5e-5", "ppo.num_mini_batches=2"])
+    assert cfg.amp.learning_rate == 5e-5 and cfg.ppo.num_mini_batches == 2
+    config_io.save(cfg, tmp_path / "config.yaml")
+    assert config_io.load(TrainConfig, tmp_path / "config.yaml") == cfg
+    with pytest.raises(UserError, match="unknown option"):
+        config_io.override(cfg, ["amp.no_such_field=1"])
+    with pytest.raises(UserError, match="ill-typed"):
+        config_io.override(cfg, ["ppo.num_mini_batches=two"])
+    with pytest.raises(UserError):
+        preset("gpu")
+    assert train(["--set", "amp.history=0", "--out", str(tmp_path / "bad")]) == 2
+
+
+def test_reward_mixing_and_rl_noamp_has_no_discriminator():
+    r_g, r_s = torch.tensor([1.0, -2.0, 1e5]), torch.tensor([0.5, 0.0, 1.0])
+    assert torch.equal(mix_rewards(r_g, r_s, 0.6, 0.4), 0.6 * r_g + 0.4 * r_s)
+    assert torch.equal(mix_rewards(r_g, r_s, 0.6, 0.4, 0.02), 0.02 * (0.6 * r_g + 0.4 * r_s))
+
+    runner = AMPRunner(tiny_config(0.4), None, progress=False)
+    stats = runner.collect()
+    goal, style = runner.last_rollout["goal"], runner.last_rollout["style"]
+    stored = runner.alg.storage.rewards.squeeze(-1)
+    # (time-out bootstrapping would add gamma * V on truncated steps; 4-step rollouts never truncate)
+    torch.testing.assert_close(stored, 0.6 * goal + 0.4 * style, rtol=1e-6, atol=1e-6)
+    assert (style >= 0).all() and (style <= 1).all() and float(style.abs().sum()) > 0
+    assert 0.0 <= stats["reward/style"] <= 1.0
+
+    baseline = AMPRunner(tiny_config(0.0), None, progress=False)
+    assert baseline.amp is None
+    baseline.collect()
+    torch.testing.assert_close(baseline.alg.storage.rewards.squeeze(-1), 0.6 * baseline.last_rollout["goal"])
+    assert not any(k.startswith("amp/") for k in baseline.update())
+
+
+def test_quick_run_writes_config_checkpoint_events_policy(tmp_path):
+    out = tmp_path / "run"
+    assert train(["--iterations", "2", "--out", str(out)] + (["--motions", str(MOTIONS)] if MOTIONS.is_dir() else [])) == 0
+    cfg = config_io.load(TrainConfig, out / "config.yaml")
+    assert cfg.num_iterations == 2 and cfg.env.num_envs == 4
+    state = load_checkpoint(out / "checkpoint.pt")
+    assert state["iteration"] == 2 and state["amp"] is not None
+    assert list(out.glob("events.out.tfevents.*"))
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    ea = EventAccumulator(str(out))
+    ea.Reload()
+    tags = set(ea.Tags()["scalars"])
+    assert {"amp/disc_loss", "amp/grad_penalty", "amp/D_ref", "amp/D_policy", "reward/style", "perf/steps_per_s"} <= tags
+    rows = read_csv(out / "metrics.csv")
+    assert [int(r["iteration"]) for r in rows] == [1, 2] and "amp/disc_loss" in rows[0]
+    policy = load_policy(out / "policy.pt")
+    obs = np.random.default_rng(0).normal(size=(3, policy.obs_dim)).astype(np.float32)
+    assert policy.act(obs).shape == (3, 7)
+    np.testing.assert_allclose(policy_from_checkpoint(out / "checkpoint.pt").act(obs), policy.act(obs), rtol=1e-6)
+    assert [list(x) for x in policy.obs_layout] == state["obs_layout"]
+    # A second start into the same folder is refused; resuming a finished run is a no-op.
+    assert train(["--out", str(out)]) == 2
+
+
+def test_kill_and_resume(tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "hmamp", "train", "--no-progress", "--preset", "quick", "--num-envs", "4",
+           "--iterations", "1000", "--out", str(out), "--set", "save_interval=1"]
+    cmd += [a for s in TINY for a in ("--set", s)]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    ckpt = out / "checkpoint.pt"
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and proc.poll() is None:
+            if ckpt.exists() and load_checkpoint(ckpt)["iteration"] >= 2:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+        time.sleep(0.03)  # somewhere inside the next iteration (or the next checkpoint write)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    done = load_checkpoint(ckpt)["iteration"]  # loads: no corrupted file
+    assert done >= 2
+    assert main(["train", "--no-progress", "--out", str(out), "--resume", "--iterations", str(done + 2)]) == 0
+    state = load_checkpoint(ckpt)
+    assert state["iteration"] == done + 2 and state["total_steps"] == (done + 2) * 4 * 4
+    rows = read_csv(out / "metrics.csv")
+    assert [int(r["iteration"]) for r in rows] == list(range(1, done + 3))
+    assert (out / "policy.pt").exists()
+    assert not list(out.glob(".*.tmp"))  # a write cut by the kill leaves no stray temporary file
+    # Resuming cannot change the recipe.
+    assert main(["train", "--out", str(out), "--resume", "--seed", "3"]) == 2
+
+
+def test_mismatched_checkpoint_refused(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert train(["--iterations", "1", "--out", str(out)]) == 0
+    state = load_checkpoint(out / "checkpoint.pt")
+    state["obs_layout"] = state["obs_layout"][:-1]  # as if trained without the last observation group
+    save_checkpoint(out / "checkpoint.pt", {k: v for k, v in state.items() if k not in ("format", "version")})
+    runner = AMPRunner(tiny_config(), None, progress=False)
+    with pytest.raises(UserError, match="observation layout"):
+        runner.load(out / "checkpoint.pt")
+    capsys.readouterr()
+    assert main(["train", "--no-progress", "--out", str(out), "--resume", "--iterations", "3"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("hmamp: error:") and "observation layout" in err and "\n" not in err
+    with pytest.raises(UserError, match="observation layout"):
+        load_policy(out / "policy.pt", obs_layout=state["obs_layout"])
+
+
+def test_metrics_csv_grows_columns_and_drops_rows_after_checkpoint(tmp_path):
+    from hmamp.learn.runner import MetricsCSV
+
+    path = tmp_path / "metrics.csv"
+    log = MetricsCSV(path, keep_until=0)
+    log.append({"iteration": 1, "reward/goal": 0.5})
+    log.append({"iteration": 2, "reward/goal": 0.25, "episode/success": 1.0})  # a new column: rewritten
+    log.append({"iteration": 3, "reward/goal": 0.125})
+    with open(path, "a") as f:
+        f.write("4,0.0")  # a row cut by a kill
+    rows = read_csv(path)
+    assert rows[0]["episode/success"] == "" and rows[1]["episode/success"] == "1.0" and len(rows) == 4
+    MetricsCSV(path, keep_until=2)
+    rows = read_csv(path)
+    assert [r["iteration"] for r in rows] == ["1", "2"] and float(rows[1]["reward/goal"]) == 0.25
+
+
+def test_exported_policy_matches_the_trained_actor(tmp_path):
+    runner = AMPRunner(tiny_config(), None, progress=False)
+    runner.step()  # one update moves the weights and the observation normaliser off their initial values
+    runner.export(tmp_path / "policy.pt")
+    policy = load_policy(tmp_path / "policy.pt", obs_layout=runner.env.obs_layout)
+    obs = runner.env.reset()
+    with torch.no_grad():
+        want = runner.alg.get_policy()(runner._obs(obs)).numpy()
+    np.testing.assert_allclose(policy.act(obs), want, rtol=1e-5, atol=1e-6)
+    assert float(runner.alg.get_policy().obs_normalizer.count) > 0
