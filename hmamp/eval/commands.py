@@ -116,6 +116,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("demo", help="evaluate the shipped policies against the baselines and write the report")
     p.add_argument("--out", default="report", help="report folder (default report/)")
-    p.add_argument("--train", action="store_true", help="retrain the policies first")
+    p.add_argument("--train", action="store_true", help="retrain both learned policies first (cpu preset)")
+    p.add_argument("--runs-dir", default="runs/demo", help="where --train writes its runs (default runs/demo)")
+    p.add_argument("--iterations", type=_positive("--iterations"), help="training iterations for --train")
     add_evaluate_args(p)
     p.set_defaults(func=cmd_demo, trials=20)

@@ -1,9 +1,10 @@
 """``hmamp demo``: the shipped policies against DPPCP and RL-noAMP, then the report.
 
-Offline and CPU-only: the learned methods use the policies shipped in ``hmamp/data``
-(``hmamp_policy.pt``, ``rl_noamp_policy.pt``); a method whose policy is not shipped is left
-out of the table with a note.  ``--train`` retrains them first with ``hmamp train`` (its own
-commands; the lead wires the presets).
+Offline and CPU-only. The learned methods use the run folders shipped in ``hmamp/data/runs``
+(``hmamp/`` and ``rl-noamp/``: the exported ``policy.pt``, the run's ``config.yaml``,
+``metrics.csv`` for the training curves and ``PROVENANCE.md`` with the command and commit that
+made them). ``--train`` first retrains both with ``hmamp train`` (the ``cpu`` preset on the
+built-in clip; RL-noAMP is the same run with ``--style-weight 0``) into ``--runs-dir``.
 """
 
 from __future__ import annotations
@@ -15,6 +16,9 @@ from pathlib import Path
 
 from hmamp.errors import UserError
 from hmamp.eval import evaluate as ev
+
+LEARNED = ("hmamp", "rl-noamp")
+STYLE_WEIGHT = {"hmamp": None, "rl-noamp": 0.0}  # None: the preset's beta_s
 
 
 def evaluate_method(method: str, args: argparse.Namespace, humans, policy: str | None = None) -> dict:
@@ -30,22 +34,45 @@ def evaluate_method(method: str, args: argparse.Namespace, humans, policy: str |
     return ev.result_dict(method, source, args.seed, env_cfg, trials, humans)
 
 
+def train_runs(runs_dir: Path, iterations: int | None) -> dict[str, Path]:
+    """Retrain both learned methods (``cpu`` preset, built-in clip) into ``runs_dir/<method>``."""
+    from hmamp.learn.config import preset, validate
+    from hmamp.learn.runner import start_run
+
+    runs = {}
+    for method in LEARNED:
+        cfg = preset("cpu")
+        if STYLE_WEIGHT[method] is not None:
+            cfg.style_weight = STYLE_WEIGHT[method]
+        if iterations is not None:
+            cfg.num_iterations = iterations
+        out = runs_dir / method
+        print(f"demo: training {method} into {out} ({cfg.num_iterations} iterations)")
+        runner = start_run(validate(cfg), out)
+        runner.learn()
+        runs[method] = out
+    return runs
+
+
 def run_demo(args: argparse.Namespace) -> int:
     from hmamp.eval.report import write_report
 
     t0 = time.time()
-    if getattr(args, "train", False):
-        raise UserError("retraining from the demo is not wired yet; run hmamp train, then hmamp evaluate --run", "--train")
+    if args.train:
+        runs = train_runs(Path(args.runs_dir), args.iterations)
+    else:
+        runs = {m: ev.DATA_DIR / "runs" / m for m in LEARNED}
     humans = ev.human_head_paths(args.motions)
     docs, notes = [], []
-    for method in ("hmamp", "rl-noamp", "dppcp"):
-        shipped = ev.DATA_DIR / ev.SHIPPED_POLICIES[method] if method in ev.SHIPPED_POLICIES else None
-        if shipped is not None and not shipped.is_file():
-            notes.append(f"{method}: no shipped policy ({shipped.name}); left out.")
-            print(f"demo: {notes[-1]}")
-            continue
-        docs.append(evaluate_method(method, args, humans))
+    for method in (*LEARNED, "dppcp"):
+        policy = None
+        if method in runs:
+            policy = runs[method] / "policy.pt"
+            if not policy.is_file():
+                raise UserError("no policy in the run folder (train it, or reinstall HMAMP)", str(policy))
+            policy = str(policy)
+        docs.append(evaluate_method(method, args, humans, policy=policy))
     print(ev.format_table({d["method"]: d["summary"] for d in docs}))
-    write_report([], args.out, evals=docs, notes=notes)
+    write_report([runs[m] for m in LEARNED], args.out, evals=docs, notes=notes)
     print(f"demo: report written to {Path(args.out) / 'index.md'} in {time.time() - t0:.0f} s")
     return 0

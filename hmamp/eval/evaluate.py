@@ -26,7 +26,7 @@ from hmamp.progress import bar
 
 METHODS = ("hmamp", "rl-noamp", "dppcp")
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
-SHIPPED_POLICIES = {"hmamp": "hmamp_policy.pt", "rl-noamp": "rl_noamp_policy.pt"}
+SHIPPED_POLICIES = {"hmamp": "runs/hmamp/policy.pt", "rl-noamp": "runs/rl-noamp/policy.pt"}
 FORCE_WINDOW = 10  # control steps before the knock kept in the force trace
 
 # (key, label, unit, scale for display); every metric of metrics.TrialMetrics, in table order.

@@ -17,6 +17,7 @@ A run folder holds ``config.yaml``, ``checkpoint.pt`` (atomic), TensorBoard even
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import math
 import os
@@ -87,7 +88,9 @@ class AMPRunner:
         torch.set_num_threads(self.torch_threads)
         _seed_everything(cfg.seed)
 
-        self.env = HammerEnv(cfg.env, seed=cfg.seed)
+        # the strike's time budget compensates exactly PPO's discount
+        env_cfg = dataclasses.replace(cfg.env, force_budget_gamma=cfg.ppo.gamma)
+        self.env = HammerEnv(env_cfg, seed=cfg.seed)
         self.obs_layout = tuple((str(n), int(s)) for n, s in self.env.obs_layout)
         self.num_envs = self.env.num_envs
         self.reward_scale = float(cfg.env.control_dt) if cfg.reward_dt_scale else 1.0

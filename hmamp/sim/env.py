@@ -84,6 +84,11 @@ class EnvConfig:
     action_clip: float = 10.0
     knock_force: float = 20.0  # N, peak head-nail force over the substeps that counts as a knock
     w_force: float = 1e5
+    # A time budget for the strike: a knock at step t <= budget is paid force_budget_gamma**-t, so
+    # that to a return discounted by that gamma a knock anywhere inside the budget is worth the
+    # same and the backswing costs nothing (SPEC 3). 0 turns it off.
+    force_budget_steps: int = 0
+    force_budget_gamma: float = 0.99
     w_distance: float = 1.0
     force_scale: float = 100.0  # N, F_d
     w_torque: float = 0.0  # penalty per (N*m)^2, summed over joints
@@ -264,8 +269,9 @@ class HammerEnv:
         truncated = (timeout | diverged) & ~terminated
 
         dist = np.linalg.norm(head - nail, axis=1)
+        budget = cfg.force_budget_gamma ** -np.minimum(self._step - 1, cfg.force_budget_steps)
         terms = {
-            "force": cfg.w_force * np.minimum(peak_force / cfg.force_scale, 1.0),
+            "force": cfg.w_force * np.minimum(peak_force / cfg.force_scale, 1.0) * budget,
             "distance": cfg.w_distance * (1.0 - np.tanh(dist)),
             "torque": -cfg.w_torque * (tau.mean(axis=1) ** 2).sum(axis=1),
             "action_rate": -cfg.w_action_rate * ((a - self._prev_action) ** 2).sum(axis=1),
@@ -287,6 +293,7 @@ class HammerEnv:
             "signals": {
                 "impulse": impulse.astype(np.float32),
                 "peak_force": peak_force.astype(np.float32),
+                "force_trace": fmag.astype(np.float32),  # (N, nsub) |F| at every physics substep, N
                 "energy": energy.astype(np.float32),
                 "torque": tau.mean(axis=1).astype(np.float32),
                 "qvel": qvel[:, -1, :7].astype(np.float32),
