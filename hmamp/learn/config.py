@@ -69,6 +69,10 @@ class TrainConfig:
     seed: int = 0
     goal_weight: float = 0.6  # alpha_g
     style_weight: float = 0.4  # beta_s; 0 = the RL-noAMP baseline (no discriminator at all)
+    # Style curriculum: beta_s is 0 until this iteration, then ramps linearly to style_weight
+    # over style_ramp_iterations (the discriminator trains from the start either way).
+    style_ramp_start: int = 0
+    style_ramp_iterations: int = 0
     reward_dt_scale: bool = False  # multiply the mixed reward by the control period (legged_gym)
     motions: list[str] = field(default_factory=list)  # clip files or folders; [] = the built-in clip
     device: str = "cpu"  # torch device of the networks: "cpu", "cuda", "auto"
@@ -117,6 +121,8 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.style_weight >= 0, "style_weight", "must be >= 0"),
         (cfg.goal_weight >= 0, "goal_weight", "must be >= 0"),
         (cfg.amp.history >= 1, "amp.history", "must be >= 1"),
+        (cfg.style_ramp_start >= 0, "style_ramp_start", "must be >= 0"),
+        (cfg.style_ramp_iterations >= 0, "style_ramp_iterations", "must be >= 0"),
         (cfg.amp.replay_size >= 1, "amp.replay_size", "must be >= 1"),
         (cfg.amp.batch_size >= 1, "amp.batch_size", "must be >= 1"),
         (cfg.amp.num_updates >= 0, "amp.num_updates", "must be >= 0"),

@@ -88,8 +88,8 @@ class AMPRunner:
         torch.set_num_threads(self.torch_threads)
         _seed_everything(cfg.seed)
 
-        # the strike's time budget compensates exactly PPO's discount
-        env_cfg = dataclasses.replace(cfg.env, force_budget_gamma=cfg.ppo.gamma)
+        # the strike's time budget and the distance potential use exactly PPO's discount
+        env_cfg = dataclasses.replace(cfg.env, reward_gamma=cfg.ppo.gamma)
         self.env = HammerEnv(env_cfg, seed=cfg.seed)
         self.obs_layout = tuple((str(n), int(s)) for n, s in self.env.obs_layout)
         self.num_envs = self.env.num_envs
@@ -187,13 +187,24 @@ class AMPRunner:
                 r_s, d = self.amp.style_reward(flat)
                 self.amp.record(flat)
                 style = r_s.reshape(steps, n).cpu()
-                self.alg.storage.rewards += (self.reward_scale * cfg.style_weight * r_s).reshape(steps, n, 1)
-                out.update({"reward/style": float(style.mean()), "amp/D_policy_rollout": float(d.mean())})
+                beta = self.style_weight_now()
+                self.alg.storage.rewards += (self.reward_scale * beta * r_s).reshape(steps, n, 1)
+                out.update({"reward/style": float(style.mean()), "amp/D_policy_rollout": float(d.mean()),
+                            "amp/style_weight": beta})
             self.alg.compute_returns(self.obs)
         for t, (info, done) in enumerate(steps_info):
             self._track_episodes(info, done, style[t].numpy())
         self.last_rollout = {"goal": goal, "style": style}
         return out
+
+    def style_weight_now(self) -> float:
+        """beta_s of this iteration: 0 until ``style_ramp_start``, then linear to ``style_weight``
+        over ``style_ramp_iterations`` (the task is learned first; the style then reshapes it)."""
+        cfg = self.cfg
+        if cfg.style_ramp_iterations <= 0:
+            return cfg.style_weight if self.iteration >= cfg.style_ramp_start else 0.0
+        frac = (self.iteration - cfg.style_ramp_start) / cfg.style_ramp_iterations
+        return cfg.style_weight * float(np.clip(frac, 0.0, 1.0))
 
     def _rollout(self, windows: torch.Tensor | None) -> tuple[torch.Tensor, list[tuple[dict, np.ndarray]], float]:
         """Step all envs ``num_steps_per_env`` times, storing transitions with the goal part of the reward.

@@ -46,7 +46,9 @@ import numpy as np
 from hmamp.errors import UserError
 from hmamp.sim import gen3
 from hmamp.sim.backend import MujocoBackend, PhysicsBackend
-from hmamp.sim.scene import KEYPOINT_SITES, TABLE_Z, load_model
+from hmamp.sim.scene import BLOCK_HALF, KEYPOINT_SITES, NAIL_PROTRUSION, TABLE_Z, load_model
+
+NAIL_HEAD_Z = TABLE_Z + 2 * BLOCK_HALF[2] + NAIL_PROTRUSION  # nail head height at depth 0, m
 
 REFERENCE_SPEED_FRACTION = 0.95  # the reference keeps 5 % below the limit: tracking overshoot room
 KEYPOINT_ROLES = ("pivot", "elbow", "wrist", "grasp", "handle", "mid", "head")
@@ -88,7 +90,15 @@ class EnvConfig:
     # that to a return discounted by that gamma a knock anywhere inside the budget is worth the
     # same and the backswing costs nothing (SPEC 3). 0 turns it off.
     force_budget_steps: int = 0
-    force_budget_gamma: float = 0.99
+    # "dense": r_d = 1 - tanh(d) every step (SPEC 3). "potential": the same r_d as a potential,
+    # w_d * (gamma * r_d(s') - r_d(s)): it pulls the head toward the nail without paying for
+    # hovering there, and it leaves the optimal policy (e.g. a backswing) unchanged.
+    distance_reward: Literal["dense", "potential"] = "dense"
+    reward_gamma: float = 0.99  # the learner's discount (budget, potential); the trainer sets it
+    # Training curriculum: this fraction of episodes starts with the head straight above the nail
+    # (start_height above its head, m) instead of at home, so knocks are found early.
+    start_near_nail: float = 0.0
+    start_height: tuple[float, float] = (0.03, 0.25)
     w_distance: float = 1.0
     force_scale: float = 100.0  # N, F_d
     w_torque: float = 0.0  # penalty per (N*m)^2, summed over joints
@@ -158,6 +168,8 @@ class HammerEnv:
         self._step = np.zeros(n, np.int64)
         self._return = np.zeros(n)
         self._nail_xy = np.zeros((n, 2))
+        self._near_table: tuple[np.ndarray, np.ndarray] | None = None
+        self._closeness = np.zeros(n)
         self._obs_noise_q = np.zeros((n, 7))
         self.reset()
 
@@ -192,6 +204,10 @@ class HammerEnv:
         self.backend.set_actuator_params(ids, self._pd_ids, kp, bias)
         self.backend.set_geom_friction(ids, self._friction_geoms, friction)
         home = np.tile(self._home, (k, 1))
+        if cfg.start_near_nail > 0:
+            near = self.rng.random(k) < cfg.start_near_nail
+            if near.any():
+                home[near] = self._near_nail_pose(nail_xy[near])
         self.backend.set_state(ids, np.column_stack([home, np.zeros(k)]), np.zeros((k, self.backend.nv)), home)
         self.backend.forward(ids)
         self._q_ref[ids] = home
@@ -199,6 +215,31 @@ class HammerEnv:
         self._prev_action[ids] = 0.0
         self._step[ids] = 0
         self._return[ids] = 0.0
+
+    def _near_nail_pose(self, nail_xy: np.ndarray) -> np.ndarray:
+        """Joint angles (k, 7) with the head roughly above each nail: the nearest of a table of
+        IK solutions over the nail region and start heights, made once (about a second)."""
+        if self._near_table is None:
+            from hmamp.sim.scripted import solve_ik
+
+            cfg = self.cfg
+            xs = np.linspace(*cfg.nail_x, 7)
+            ys = np.linspace(*cfg.nail_y, 9)
+            hs = np.linspace(*cfg.start_height, 4)
+            keys, poses = [], []
+            for x in xs:
+                for y in ys:
+                    q = self._home.copy()
+                    for h in hs[::-1]:  # from high to low, warm-started
+                        q = solve_ik(self.model, np.array([x, y, NAIL_HEAD_Z + h]), q)
+                        keys.append((x, y, h))
+                        poses.append(q.copy())
+            self._near_table = (np.array(keys), np.array(poses))
+        keys, poses = self._near_table
+        h = self.rng.uniform(*self.cfg.start_height, len(nail_xy))
+        query = np.column_stack([nail_xy, h])
+        idx = np.argmin(((keys[None] - query[:, None]) ** 2).sum(-1), axis=1)
+        return poses[idx]
 
     # -- step -------------------------------------------------------------------------------
     def _check_actions(self, actions: Any) -> np.ndarray:
@@ -269,10 +310,15 @@ class HammerEnv:
         truncated = (timeout | diverged) & ~terminated
 
         dist = np.linalg.norm(head - nail, axis=1)
-        budget = cfg.force_budget_gamma ** -np.minimum(self._step - 1, cfg.force_budget_steps)
+        budget = cfg.reward_gamma ** -np.minimum(self._step - 1, cfg.force_budget_steps)
+        closeness = 1.0 - np.tanh(dist)
+        if cfg.distance_reward == "potential":
+            r_distance = cfg.reward_gamma * closeness - self._closeness
+        else:
+            r_distance = closeness
         terms = {
             "force": cfg.w_force * np.minimum(peak_force / cfg.force_scale, 1.0) * budget,
-            "distance": cfg.w_distance * (1.0 - np.tanh(dist)),
+            "distance": cfg.w_distance * r_distance,
             "torque": -cfg.w_torque * (tau.mean(axis=1) ** 2).sum(axis=1),
             "action_rate": -cfg.w_action_rate * ((a - self._prev_action) ** 2).sum(axis=1),
             "termination": -cfg.w_termination * failure.astype(np.float64),
@@ -333,6 +379,7 @@ class HammerEnv:
         s = be.sensordata
         head = s[:, self._s_kp[6]].copy()
         nail = s[:, self._s_nail].copy()
+        self._closeness = 1.0 - np.tanh(np.linalg.norm(head - nail, axis=1))  # the potential of this state
         q = be.qpos[:, :7] - self._home
         if cfg.obs_noise:
             head += self.rng.uniform(-cfg.noise_pos, cfg.noise_pos, (n, 3))
