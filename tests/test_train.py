@@ -187,3 +187,16 @@ def test_exported_policy_matches_the_trained_actor(tmp_path):
         want = runner.alg.get_policy()(runner._obs(obs)).numpy()
     np.testing.assert_allclose(policy.act(obs), want, rtol=1e-5, atol=1e-6)
     assert float(runner.alg.get_policy().obs_normalizer.count) > 0
+
+
+def test_style_ramp_schedules_beta_and_the_stored_rewards():
+    cfg = config_io.override(tiny_config(0.4), ["style_ramp_start=2", "style_ramp_iterations=4"])
+    runner = AMPRunner(cfg, None, progress=False)
+    betas = []
+    for it in range(8):
+        runner.iteration = it
+        betas.append(runner.style_weight_now())
+    np.testing.assert_allclose(betas, [0, 0, 0, 0.1, 0.2, 0.3, 0.4, 0.4], atol=1e-12)
+    runner.iteration = 0
+    runner.collect()  # beta 0: the discriminator scores but PPO sees the goal reward only
+    torch.testing.assert_close(runner.alg.storage.rewards.squeeze(-1), 0.6 * runner.last_rollout["goal"])

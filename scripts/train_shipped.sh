@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Retrain the two policies shipped in hmamp/data/runs/ and record how they were made.
+#   scripts/train_shipped.sh [ITERATIONS]
+# Both use the cpu preset on the built-in clip; RL-noAMP differs only by --style-weight 0.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+iters=${1:-}
+commit=$(git rev-parse HEAD)
+for method in hmamp rl-noamp; do
+  extra=()
+  [ "$method" = rl-noamp ] && extra+=(--style-weight 0)
+  [ -n "$iters" ] && extra+=(--iterations "$iters")
+  run=runs/shipped_$method
+  rm -rf "$run"
+  cmd=(.venv/bin/hmamp train --preset cpu --out "$run" --no-progress "${extra[@]}")
+  start=$(date -u +%FT%TZ)
+  "${cmd[@]}"
+  dest=hmamp/data/runs/$method
+  mkdir -p "$dest"
+  cp "$run/policy.pt" "$run/config.yaml" "$run/metrics.csv" "$dest/"
+  cat > "$dest/PROVENANCE.md" <<EOM
+# $method policy shipped with HMAMP
+
+Trained by this project on $(nproc) CPU cores, started $start, commit \`$commit\`:
+
+    ${cmd[*]}
+
+Files: \`policy.pt\` (exported deterministic actor, weights only), \`config.yaml\` (the full run
+config), \`metrics.csv\` (training scalars per iteration, for the report's curves).
+EOM
+done
