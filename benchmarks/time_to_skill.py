@@ -34,7 +34,7 @@ from hmamp.eval.metrics import BACKSWING_RISE
 from hmamp.fileio import write_json
 from hmamp.learn.config import preset, validate
 from hmamp.learn.policy import load_policy
-from hmamp.learn.runner import AMPRunner
+from hmamp.learn.runner import AMPRunner, start_run
 
 MOTIONS = Path(__file__).resolve().parents[2] / "shared/datasets/hammer_motions"
 SUCCESS_GOAL = 0.95
@@ -67,13 +67,13 @@ def evaluate(runner: AMPRunner, out: Path, trials: int, seed: int, humans) -> di
 def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, trials: int, seed: int, humans,
                        stop_when=None, label: str = "") -> tuple[list[dict], dict[str, float]]:
     """Train for ``minutes`` of training wall time, evaluating every ``eval_minutes`` (and at the end)."""
-    runner = AMPRunner(cfg, None, progress=False)
-    out.mkdir(parents=True, exist_ok=True)
+    runner = start_run(cfg, out, progress=False)  # a full run folder: config, checkpoints, metrics.csv
     evals: list[dict] = []
     env_s = 0.0
     next_eval = eval_minutes * 60.0
     while runner.elapsed_s < minutes * 60.0:
         stats = runner.step()
+        runner._log(stats)
         env_s += stats["time/env_s"]
         if runner.elapsed_s >= next_eval:
             next_eval += eval_minutes * 60.0
@@ -86,6 +86,8 @@ def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, tria
                 break
     if not evals or evals[-1]["iteration"] != runner.iteration:
         evals.append(evaluate(runner, out, trials, seed, humans))
+    runner.save()
+    runner.export(out / "policy.pt")
     throughput = {
         "train_steps_per_s": runner.total_steps / max(runner.elapsed_s, 1e-9),
         "env_only_steps_per_s": runner.total_steps / max(env_s, 1e-9),

@@ -21,20 +21,20 @@ class PPOConfig:
     critic_hidden_dims: tuple[int, ...] = (512, 256, 128)
     activation: str = "elu"
     obs_normalization: bool = True
-    init_std: float = 1.0  # initial action std (the env scales actions by 0.5 rad)
+    init_std: float = 0.5  # initial action std (the env scales actions by 0.5 rad)
     min_std: float = 0.05  # the std floor: the learnable std is clamped to [min_std, max_std]
     max_std: float = 2.0
-    num_learning_epochs: int = 5
-    num_mini_batches: int = 4
+    num_learning_epochs: int = 4
+    num_mini_batches: int = 2
     clip_param: float = 0.2
     gamma: float = 0.99
     lam: float = 0.95
     value_loss_coef: float = 1.0
     entropy_coef: float = 0.005
-    learning_rate: float = 1e-3
+    learning_rate: float = 5e-4
     max_grad_norm: float = 1.0
-    use_clipped_value_loss: bool = True
-    schedule: str = "adaptive"  # "adaptive" (KL-driven learning rate) or "fixed"
+    use_clipped_value_loss: bool = False  # clipping stalls the critic on knock-sized returns
+    schedule: str = "fixed"  # "fixed" or "adaptive" (KL-driven; it pinned the rate at 1e-5 here)
     desired_kl: float = 0.01
 
 
@@ -88,8 +88,28 @@ def _quick() -> TrainConfig:
     return cfg
 
 
+FORCE_SCALE = 500.0  # N, F_d of the cpu recipe (SPEC: 100 N, which every knock saturates)
+
+
 def _cpu() -> TrainConfig:
-    return TrainConfig(env=EnvConfig(num_envs=128))
+    """The tuned CPU recipe (measured in the time-to-skill benchmark). Versus the paper:
+
+    * the goal reward rebalanced (SPEC 3): the knock pays w_force = 500 (not 1e5, whose 1e5-scale
+      returns stall the critic) times min(F / F_d, 1) with F_d = FORCE_SCALE, so a harder blow
+      pays more; the dense distance term w_distance = 2.5 keeps the force term 200x above it
+      (hovering must not pay), and the knock outweighs the style reward of a whole episode (an
+      alive bonus of at most 0.4 per step); a knock inside the first 50 steps (1 s) is paid
+      gamma**-t, so a backswing costs no discounting;
+    * the style reward ramps in after the task is found (iterations 600-800): from the start,
+      the style prior lifts the hammer away from the nail and no knock is ever found;
+    * the discriminator is kept from saturating (D -> -1 on the policy, r_s -> 0) by a strong
+      gradient penalty (40), a low learning rate (2e-5) and one update per iteration.
+    """
+    cfg = TrainConfig(num_iterations=1400, env=EnvConfig(num_envs=128, w_force=500.0, w_distance=2.5, force_scale=FORCE_SCALE,
+                                    force_budget_steps=50))
+    cfg.style_ramp_start, cfg.style_ramp_iterations = 600, 200
+    cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 40.0, 2e-5, 1
+    return cfg
 
 
 def _paper() -> TrainConfig:
@@ -98,6 +118,9 @@ def _paper() -> TrainConfig:
     cfg.amp.replay_size = 1_000_000
     cfg.amp.batch_size = 4096
     cfg.reward_dt_scale = True
+    cfg.ppo.num_learning_epochs, cfg.ppo.num_mini_batches = 5, 4
+    cfg.ppo.learning_rate, cfg.ppo.schedule, cfg.ppo.desired_kl = 1e-3, "adaptive", 0.01
+    cfg.ppo.use_clipped_value_loss = True
     return cfg
 
 
