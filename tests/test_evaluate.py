@@ -15,7 +15,7 @@ from hmamp.cli import main
 from hmamp.eval.evaluate import mean_ci, nail_placements
 from hmamp.sim.env import EnvConfig
 
-DATASET = Path(__file__).resolve().parents[2] / "shared/datasets/hammer_motions"
+from conftest import PUBLISHED_CLIPS as DATASET  # noqa: E402
 
 
 def test_mean_ci_is_the_student_t_interval():
@@ -144,7 +144,7 @@ def test_a_checkpoint_gives_the_same_actor_as_its_policy(tmp_path):
     actor.update({"obs_normalizer._mean": mean[None], "obs_normalizer._std": std[None]})
     save_checkpoint(tmp_path / "checkpoint.pt", {
         "obs_layout": [list(x) for x in OBS_LAYOUT],
-        "config": {"ppo": {"actor_hidden_dims": [16, 8], "activation": "elu"}},
+        "config": {"ppo": {"actor_hidden_dims": [16, 8], "activation": "elu", "obs_normalization": True}},
         "ppo": {"actor_state_dict": actor},
     })
     export_policy(tmp_path / "ref.pt", mlp, mean, std, 1e-2, OBS_LAYOUT, [16, 8], "elu", 7)

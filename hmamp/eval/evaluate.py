@@ -102,42 +102,10 @@ def find_policy_file(run_dir: str | Path) -> Path:
     raise UserError("run folder holds no policy.pt or checkpoint", str(run))
 
 
-def policy_from_checkpoint(path: Path, obs_layout) -> Any:
-    """The deterministic actor of a training checkpoint (``checkpoint.pt``), as ``policy.pt`` would hold it."""
-    import torch
-
-    from hmamp.learn.checkpoint import load_checkpoint
-    from hmamp.learn.policy import Policy
-
-    state = load_checkpoint(path, obs_layout)
-    try:
-        actor = state["ppo"]["actor_state_dict"]
-        ppo_cfg = state["config"]["ppo"]
-        layout = state["obs_layout"]
-        dim = sum(int(s) for _, s in layout)
-        mean = actor.get("obs_normalizer._mean")
-        std = actor.get("obs_normalizer._std")
-        data = {
-            "obs_layout": layout,
-            "obs_dim": dim,
-            "action_dim": 7,
-            "hidden_dims": ppo_cfg["actor_hidden_dims"],
-            "activation": ppo_cfg["activation"],
-            "mlp": {k[len("mlp."):]: v for k, v in actor.items() if k.startswith("mlp.")},
-            "obs_mean": mean if mean is not None else torch.zeros(dim),
-            "obs_std": std if std is not None else torch.ones(dim),
-            "obs_eps": 1e-2 if mean is not None else 0.0,  # rsl_rl EmpiricalNormalization's eps
-            "config": state["config"],
-        }
-    except (KeyError, TypeError, ValueError) as e:
-        raise UserError(f"checkpoint holds no actor: {e}", str(path)) from None
-    return Policy(data, str(path))
-
-
 def load_policy_file(path: Path, obs_layout) -> Any:
     """A policy from ``policy.pt`` or from a training checkpoint, refused on another obs layout."""
     from hmamp.learn.checkpoint import load_torch
-    from hmamp.learn.policy import load_policy
+    from hmamp.learn.policy import load_policy, policy_from_checkpoint
 
     kind = load_torch(path, "policy").get("format")
     if kind == "hmamp-checkpoint":
