@@ -43,6 +43,7 @@ class AMPConfig:
     """The discriminator and its training."""
 
     history: int = 5  # H: a window is H + 1 frames (s = first H, s' = last H)
+    features: str = "all"  # "all" 14 amp_features, or "tool" (tool axis + head direction only)
     hidden_dims: tuple[int, ...] = (1024, 512)
     activation: str = "elu"
     normalize_inputs: bool = True
@@ -145,6 +146,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.goal_weight >= 0, "goal_weight", "must be >= 0"),
         (cfg.amp.history >= 1, "amp.history", "must be >= 1"),
         (cfg.style_ramp_start >= 0, "style_ramp_start", "must be >= 0"),
+        (cfg.amp.features in ("all", "tool"), "amp.features", "must be 'all' or 'tool'"),
         (cfg.style_ramp_iterations >= 0, "style_ramp_iterations", "must be >= 0"),
         (cfg.amp.replay_size >= 1, "amp.replay_size", "must be >= 1"),
         (cfg.amp.batch_size >= 1, "amp.batch_size", "must be >= 1"),

@@ -44,6 +44,11 @@ from hmamp.learn.policy import export_policy
 from hmamp.motion.clip import default_motion_paths, load_clips
 from hmamp.motion.dataset import MotionDataset
 from hmamp.motion.features import FEATURE_DIM, amp_features
+
+# Which of the 14 amp_features columns the discriminator sees (hmamp.motion.features layout):
+# "all", or "tool": the tool axis and the head direction only ([6:9] and [11:14]), which the
+# robot's wrist can match whatever its arm kinematics, so the discriminator must judge the swing.
+AMP_FEATURE_SETS = {"all": list(range(FEATURE_DIM)), "tool": [6, 7, 8, 11, 12, 13]}
 from hmamp.progress import bar
 from hmamp.sim.env import HammerEnv
 
@@ -109,6 +114,7 @@ class AMPRunner:
             learning_rate=p.learning_rate, max_grad_norm=p.max_grad_norm, use_clipped_value_loss=p.use_clipped_value_loss,
             schedule=p.schedule, desired_kl=p.desired_kl, device=self.device,
         )
+        self.feature_index = AMP_FEATURE_SETS[cfg.amp.features]
         self.amp = self._build_amp() if cfg.style_weight > 0 else None
         self.obs = obs
         self.history: torch.Tensor | None = None  # (N, H + 1, F) last feature frames per env
@@ -130,8 +136,12 @@ class AMPRunner:
         a = self.cfg.amp
         clips = load_clips(self.cfg.motions or default_motion_paths())
         self.motion = MotionDataset(clips, dt=float(self.cfg.env.control_dt), history=a.history, device=self.device)
+
+        def sample_reference(n: int) -> torch.Tensor:
+            return self.motion.sample(n)[..., self.feature_index]
+
         return AMP(
-            a.history + 1, FEATURE_DIM, self.motion.sample, a.hidden_dims, a.activation, a.normalize_inputs,
+            a.history + 1, len(self.feature_index), sample_reference, a.hidden_dims, a.activation, a.normalize_inputs,
             a.learning_rate, a.weight_decay_trunk, a.weight_decay_head, a.grad_penalty, a.num_updates,
             a.batch_size, a.replay_size, a.gamma_d, self.device,
         )
@@ -141,7 +151,7 @@ class AMPRunner:
         return TensorDict({"policy": t}, batch_size=[t.shape[0]], device=self.device)
 
     def _features(self, keypoints: np.ndarray, target: np.ndarray) -> torch.Tensor:
-        return torch.from_numpy(amp_features(keypoints, target)).to(self.device)
+        return torch.from_numpy(amp_features(keypoints, target)[..., self.feature_index]).to(self.device)
 
     def _reset_history(self, mask: np.ndarray) -> None:
         """Fill the windows of envs ``mask`` with their current (post-reset) frame, repeated."""
@@ -167,7 +177,7 @@ class AMPRunner:
         cfg, n, steps = self.cfg, self.num_envs, self.cfg.num_steps_per_env
         windows = None
         if self.amp is not None:
-            windows = torch.zeros(steps, n, cfg.amp.history + 1, FEATURE_DIM, device=self.device)
+            windows = torch.zeros(steps, n, cfg.amp.history + 1, len(self.feature_index), device=self.device)
         self.alg.train_mode()
         # One torch thread while MuJoCo steps: idle OpenMP workers spinning between the small
         # per-step forward passes steal the cores from the physics threads (2-3x slower rollouts).
