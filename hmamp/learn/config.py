@@ -95,21 +95,25 @@ FORCE_SCALE = 500.0  # N, F_d of the cpu recipe (SPEC: 100 N, which every knock 
 def _cpu() -> TrainConfig:
     """The tuned CPU recipe (measured in the time-to-skill benchmark). Versus the paper:
 
-    * the goal reward rebalanced (SPEC 3): the knock pays w_force = 500 (not 1e5, whose 1e5-scale
+    * the goal reward rebalanced (SPEC 3): the knock pays w_force = 200 (not 1e5, whose 1e5-scale
       returns stall the critic) times min(F / F_d, 1) with F_d = FORCE_SCALE, so a harder blow
-      pays more; the dense distance term w_distance = 2.5 keeps the force term 200x above it
+      pays more; the dense distance term w_distance = 1 keeps the force term 200x above it
       (hovering must not pay), and the knock outweighs the style reward of a whole episode (an
       alive bonus of at most 0.4 per step); a knock inside the first 50 steps (1 s) is paid
       gamma**-t, so a backswing costs no discounting;
-    * the style reward ramps in after the task is found (iterations 600-800): from the start,
+    * the style reward ramps in after the task is found (iterations 500-650): from the start,
       the style prior lifts the hammer away from the nail and no knock is ever found;
     * the discriminator is kept from saturating (D -> -1 on the policy, r_s -> 0) by a strong
-      gradient penalty (40), a low learning rate (2e-5) and one update per iteration.
+      gradient penalty (40), a low learning rate (2e-5), one update per iteration, and by
+      judging the tool's swing only (amp.features = "tool"): on all 14 features it told the
+      robot's arm from the human's at once (D_policy -0.97, r_s 0.08); on the tool's 6, D_policy
+      stays near -0.65 (r_s 0.3).
     """
-    cfg = TrainConfig(num_iterations=1400, env=EnvConfig(num_envs=128, w_force=500.0, w_distance=2.5, force_scale=FORCE_SCALE,
+    cfg = TrainConfig(num_iterations=1300, env=EnvConfig(num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE,
                                     force_budget_steps=50))
-    cfg.style_ramp_start, cfg.style_ramp_iterations = 600, 200
+    cfg.style_ramp_start, cfg.style_ramp_iterations = 500, 150
     cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 40.0, 2e-5, 1
+    cfg.amp.features = "tool"
     return cfg
 
 
