@@ -120,4 +120,4 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--runs-dir", default="runs/demo", help="where --train writes its runs (default runs/demo)")
     p.add_argument("--iterations", type=_positive("--iterations"), help="training iterations for --train")
     add_evaluate_args(p)
-    p.set_defaults(func=cmd_demo, trials=20)
+    p.set_defaults(func=cmd_demo, trials=100)
