@@ -55,9 +55,10 @@ def train_runs(runs_dir: Path, iterations: int | None) -> dict[str, Path]:
 
 
 def run_demo(args: argparse.Namespace) -> int:
-    from hmamp.eval.report import write_report
+    from hmamp.eval.report import check_report_folder, write_report
 
     t0 = time.time()
+    check_report_folder(Path(args.out))  # refuse a bad --out before any work
     if args.train:
         runs = train_runs(Path(args.runs_dir), args.iterations)
     else:

@@ -333,6 +333,13 @@ def _page(evals: Sequence[dict], runs: Sequence[str | Path], videos: dict[str, s
     return "\n".join(md) + "\n", "\n".join(h) + "\n"
 
 
+def check_report_folder(out: Path) -> Path:
+    """Refuse ``out`` unless it is new, empty or a previous report; return its (writable) parent."""
+    if out.exists() and not (out.is_dir() and (not any(out.iterdir()) or (out / "index.md").is_file())):
+        raise UserError("exists and is not a previous report; choose another folder", str(out))
+    return ensure_writable_dir(out.resolve().parent)
+
+
 def write_report(
     runs: Sequence[str | Path],
     out: str | Path,
@@ -349,9 +356,7 @@ def write_report(
     if not docs:
         raise UserError("nothing to report: give evaluation files", "--eval")
     out = Path(out)
-    if out.exists() and not (out.is_dir() and (not any(out.iterdir()) or (out / "index.md").is_file())):
-        raise UserError("exists and is not a previous report; choose another folder", str(out))
-    parent = ensure_writable_dir(out.resolve().parent)
+    parent = check_report_folder(out)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
     try:
         fig_curves(runs, ("reach", "force"), ("reach (distance) reward", "knock-force reward"), tmp / "training_rewards.png")
