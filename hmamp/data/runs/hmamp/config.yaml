@@ -24,7 +24,7 @@ env:
   action_scale: 0.5
   action_clip: 10.0
   knock_force: 20.0
-  w_force: 200.0
+  w_force: 100.0
   force_budget_steps: 50
   distance_reward: dense
   reward_gamma: 0.99
@@ -32,7 +32,7 @@ env:
   start_height:
   - 0.03
   - 0.25
-  w_distance: 1.0
+  w_distance: 0.5
   force_scale: 500.0
   w_torque: 0.0
   w_action_rate: 0.0
@@ -80,12 +80,12 @@ amp:
   batch_size: 512
   replay_size: 100000
   gamma_d: 0.25
-num_iterations: 1300
+num_iterations: 2000
 num_steps_per_env: 24
 save_interval: 50
 seed: 0
 goal_weight: 0.6
-style_weight: 0.4
+style_weight: 1.0
 style_ramp_start: 500
 style_ramp_iterations: 150
 reward_dt_scale: false
