@@ -200,3 +200,16 @@ def test_style_ramp_schedules_beta_and_the_stored_rewards():
     runner.iteration = 0
     runner.collect()  # beta 0: the discriminator scores but PPO sees the goal reward only
     torch.testing.assert_close(runner.alg.storage.rewards.squeeze(-1), 0.6 * runner.last_rollout["goal"])
+
+
+def test_stage2_switches_both_weights():
+    cfg = config_io.override(tiny_config(0.4), ["stage2_start=3", "stage2_goal_weight=0.3", "stage2_style_weight=1.0"])
+    runner = AMPRunner(cfg, None, progress=False)
+    runner.iteration = 2
+    assert (runner.goal_weight_now(), runner.style_weight_now()) == (0.6, 0.4)
+    runner.iteration = 3
+    assert (runner.goal_weight_now(), runner.style_weight_now()) == (0.3, 1.0)
+    runner.collect()
+    stored = runner.alg.storage.rewards.squeeze(-1)
+    torch.testing.assert_close(stored, 0.3 * runner.last_rollout["goal"] + 1.0 * runner.last_rollout["style"],
+                               rtol=1e-6, atol=1e-6)

@@ -74,6 +74,11 @@ class TrainConfig:
     # over style_ramp_iterations (the discriminator trains from the start either way).
     style_ramp_start: int = 0
     style_ramp_iterations: int = 0
+    # Stage 2 (0 = none): from this iteration on, the mix is stage2_goal_weight * r_g +
+    # stage2_style_weight * r_s (a stronger style term once the knock is mastered).
+    stage2_start: int = 0
+    stage2_goal_weight: float = 0.3
+    stage2_style_weight: float = 1.0
     reward_dt_scale: bool = False  # multiply the mixed reward by the control period (legged_gym)
     motions: list[str] = field(default_factory=list)  # clip files or folders; [] = the built-in clip
     device: str = "cpu"  # torch device of the networks: "cpu", "cuda", "auto"
@@ -107,9 +112,11 @@ def _cpu() -> TrainConfig:
       gradient penalty (40), a low learning rate (2e-5), one update per iteration, and by
       judging the tool's swing only (amp.features = "tool"): on all 14 features it told the
       robot's arm from the human's at once (D_policy -0.97, r_s 0.08); on the tool's 6, D_policy
-      stays near -0.65 (r_s 0.3).
+      stays near -0.65 (r_s 0.3);
+    * stage 2 (iterations 1300-2000): goal weight 0.3, style weight 1.0. Only this stronger style
+      term made the backswing appear (50 % of strikes at iteration 2000; none at 1300).
     """
-    cfg = TrainConfig(num_iterations=1300, env=EnvConfig(num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE,
+    cfg = TrainConfig(num_iterations=2000, stage2_start=1300, env=EnvConfig(num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE,
                                     force_budget_steps=50))
     cfg.style_ramp_start, cfg.style_ramp_iterations = 500, 150
     cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 40.0, 2e-5, 1
@@ -150,6 +157,8 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.goal_weight >= 0, "goal_weight", "must be >= 0"),
         (cfg.amp.history >= 1, "amp.history", "must be >= 1"),
         (cfg.style_ramp_start >= 0, "style_ramp_start", "must be >= 0"),
+        (cfg.stage2_start >= 0, "stage2_start", "must be >= 0"),
+        (cfg.stage2_goal_weight >= 0 and cfg.stage2_style_weight >= 0, "stage2_goal_weight", "weights must be >= 0"),
         (cfg.amp.features in ("all", "tool"), "amp.features", "must be 'all' or 'tool'"),
         (cfg.style_ramp_iterations >= 0, "style_ramp_iterations", "must be >= 0"),
         (cfg.amp.replay_size >= 1, "amp.replay_size", "must be >= 1"),

@@ -207,10 +207,20 @@ class AMPRunner:
         self.last_rollout = {"goal": goal, "style": style}
         return out
 
+    def _in_stage2(self) -> bool:
+        return self.cfg.stage2_start > 0 and self.iteration >= self.cfg.stage2_start
+
+    def goal_weight_now(self) -> float:
+        """alpha_g of this iteration: ``goal_weight``, or ``stage2_goal_weight`` from ``stage2_start``."""
+        return self.cfg.stage2_goal_weight if self._in_stage2() else self.cfg.goal_weight
+
     def style_weight_now(self) -> float:
         """beta_s of this iteration: 0 until ``style_ramp_start``, then linear to ``style_weight``
-        over ``style_ramp_iterations`` (the task is learned first; the style then reshapes it)."""
+        over ``style_ramp_iterations`` (the task is learned first; the style then reshapes it);
+        ``stage2_style_weight`` from ``stage2_start``."""
         cfg = self.cfg
+        if self._in_stage2():
+            return cfg.stage2_style_weight
         if cfg.style_ramp_iterations <= 0:
             return cfg.style_weight if self.iteration >= cfg.style_ramp_start else 0.0
         frac = (self.iteration - cfg.style_ramp_start) / cfg.style_ramp_iterations
@@ -240,7 +250,7 @@ class AMPRunner:
                 self.history = windows[t].clone()
                 self._reset_history(done)
             # the goal part now; collect() adds the style part once the whole rollout is scored
-            reward = mix_rewards(goal[t], torch.zeros_like(goal[t]), cfg.goal_weight, 0.0, self.reward_scale)
+            reward = mix_rewards(goal[t], torch.zeros_like(goal[t]), self.goal_weight_now(), 0.0, self.reward_scale)
             self.obs = self._obs(obs)
             time_outs = torch.as_tensor(np.logical_and(truncated, ~terminated), device=self.device)
             self.alg.process_env_step(self.obs, reward.to(self.device), torch.as_tensor(done, device=self.device),
