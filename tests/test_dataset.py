@@ -47,10 +47,11 @@ def test_features_are_recomputed_from_resampled_positions():
     n = int(np.floor((clip.num_frames - 1) * clip.frame_duration / 0.02 + 1e-9)) + 1
     assert frames.shape == (n, FEATURE_DIM) and frames.dtype == np.float32
     kp = resample_positions(clip.feature_keypoints(), clip.frame_duration, 0.02)
-    np.testing.assert_allclose(frames, amp_features(kp), atol=1e-6)
+    strike = clip.keypoints[clip.strike_frame(), -1]  # the clip's "nail": the head at the strike
+    np.testing.assert_allclose(frames, amp_features(kp, strike), atol=1e-6)
     # Unit vectors stay unit vectors (interpolating features would shorten them mid-swing).
     np.testing.assert_allclose(np.linalg.norm(frames[:, 3:6], axis=1), 1.0, atol=1e-5)
-    np.testing.assert_allclose(frames[0], amp_features(clip.feature_keypoints()[0]), atol=1e-6)
+    np.testing.assert_allclose(frames[0], amp_features(clip.feature_keypoints()[0], strike), atol=1e-6)
 
 
 def test_windows_are_consecutive_frames_of_one_clip():

@@ -39,6 +39,14 @@ def test_straight_arm_and_straight_tool_give_zero_angles():
     assert f[9] == pytest.approx(0.0, abs=1e-6)
     assert f[10] == pytest.approx(0.0, abs=1e-6)
     np.testing.assert_allclose(f[11:14], [0, 0, -1], atol=1e-7)
+    np.testing.assert_allclose(f[14:17], [2.5, 0, -0.1], atol=1e-7)  # no target: the origin
+
+
+def test_head_offset_is_in_metres_in_the_strike_plane():
+    # Target on +y of the pivot: the strike plane is the world turned by 90 degrees.
+    kp = pose([0, 0, 0], [0, 0.3, 0], [0, 0.6, 0], [0, 0.65, 0], [0, 0.7, 0], [0, 0.9, 0], [0, 0.9, 0.45])
+    f = amp_features(kp, target=[0.0, 0.8, 0.1])
+    np.testing.assert_allclose(f[14:17], [0.1, 0.0, 0.35], atol=1e-6)
 
 
 def test_right_angles_and_folded_arm():
@@ -79,7 +87,8 @@ def test_rotating_keypoints_and_target_about_z_changes_nothing(yaw):
     np.testing.assert_allclose(f_rot, f, atol=1e-6)
     # Same as rotating the keypoints into the strike plane by hand.
     rots = strike_plane_rotation(kp[:, 0], target)
-    np.testing.assert_allclose(amp_features(np.einsum("nij,nkj->nki", rots, kp)), f, atol=1e-6)
+    in_plane = np.einsum("nij,nkj->nki", rots, kp - target[:, None, :])  # strike plane, target at 0
+    np.testing.assert_allclose(amp_features(in_plane), f, atol=1e-6)
     # Without a target the features do see the rotation (the test can fail).
     assert np.abs(amp_features(kp @ rot.T) - amp_features(kp)).max() > 1e-2
 
@@ -90,14 +99,16 @@ def test_translation_changes_nothing():
     target = rng.normal(size=(8, 3))
     shift = np.array([0.7, -1.3, 0.4])
     np.testing.assert_allclose(amp_features(kp + shift, target + shift), amp_features(kp, target), atol=1e-6)
-    np.testing.assert_allclose(amp_features(kp + shift), amp_features(kp), atol=1e-6)
+    # Without a target only the directions and angles are free of where the arm stands.
+    np.testing.assert_allclose(amp_features(kp + shift)[:, :14], amp_features(kp)[:, :14], atol=1e-6)
+    np.testing.assert_allclose(amp_features(kp + shift)[:, 14:] - amp_features(kp)[:, 14:], np.tile(shift, (8, 1)), atol=1e-6)
 
 
 def test_target_puts_strike_plane_on_plus_x():
     # A planar arm striking toward +y, seen from a target on +y, equals the same arm striking toward +x.
     kp_x = pose([0, 0, 0.4], [0, 0, 0.6], [0.15, 0, 0.45], [0.18, 0, 0.4], [0.2, 0, 0.38], [0.27, 0, 0.36], [0.26, 0, 0.33])
     kp_y = kp_x @ rot_z(math.pi / 2).T
-    np.testing.assert_allclose(amp_features(kp_y, [0.0, 0.5, 0.0]), amp_features(kp_x), atol=1e-6)
+    np.testing.assert_allclose(amp_features(kp_y, [0.0, 0.5, 0.0]), amp_features(kp_x, [0.5, 0.0, 0.0]), atol=1e-6)
     rot = strike_plane_rotation(np.zeros(3), np.array([0.0, 2.0, 5.0]))
     np.testing.assert_allclose(rot @ np.array([0.0, 2.0, 0.0]), [2.0, 0.0, 0.0], atol=1e-12)
 
@@ -135,6 +146,6 @@ def test_published_clip_features_agree_with_their_angle_columns(path):
     assert f.shape == (clip.num_frames, FEATURE_DIM) and np.isfinite(f).all()
     np.testing.assert_allclose(features_as_authors_angles(f), published, atol=1e-3)
     np.testing.assert_allclose(authors_angles(clip.keypoints), published, atol=1e-9)
-    # The clips already strike toward +x: the head at the strike as target changes nothing.
+    # The clips already strike toward +x: the head at the strike as target changes no direction.
     target = clip.keypoints[clip.strike_frame(), -1]
-    np.testing.assert_allclose(amp_features(clip.feature_keypoints(), target), f, atol=1e-6)
+    np.testing.assert_allclose(amp_features(clip.feature_keypoints(), target)[:, :14], f[:, :14], atol=1e-6)

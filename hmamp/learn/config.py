@@ -43,7 +43,7 @@ class AMPConfig:
     """The discriminator and its training."""
 
     history: int = 5  # H: a window is H + 1 frames (s = first H, s' = last H)
-    features: str = "all"  # "all" 14 amp_features, or "tool" (tool axis + head direction only)
+    features: str = "all"  # "all" 17 amp_features, "tool" (tool axis + head direction), "swing" (tool + head place)
     hidden_dims: tuple[int, ...] = (1024, 512)
     activation: str = "elu"
     normalize_inputs: bool = True
@@ -159,7 +159,8 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.style_ramp_start >= 0, "style_ramp_start", "must be >= 0"),
         (cfg.stage2_start >= 0, "stage2_start", "must be >= 0"),
         (cfg.stage2_goal_weight >= 0 and cfg.stage2_style_weight >= 0, "stage2_goal_weight", "weights must be >= 0"),
-        (cfg.amp.features in ("all", "tool"), "amp.features", "must be 'all' or 'tool'"),
+        (cfg.amp.features in ("all", "tool", "swing"), "amp.features", "must be 'all', 'tool' or 'swing'"),
+        (0.0 <= cfg.env.start_pose_fraction <= 1.0, "env.start_pose_fraction", "must be in [0, 1]"),
         (cfg.style_ramp_iterations >= 0, "style_ramp_iterations", "must be >= 0"),
         (cfg.amp.replay_size >= 1, "amp.replay_size", "must be >= 1"),
         (cfg.amp.batch_size >= 1, "amp.batch_size", "must be >= 1"),

@@ -41,14 +41,17 @@ from hmamp.learn.amp import AMP
 from hmamp.learn.checkpoint import layout_list, load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from hmamp.learn.config import TrainConfig, validate
 from hmamp.learn.policy import export_policy
+from hmamp.learn.reference_starts import motion_start_poses
 from hmamp.motion.clip import default_motion_paths, load_clips
 from hmamp.motion.dataset import MotionDataset
 from hmamp.motion.features import FEATURE_DIM, amp_features
 
-# Which of the 14 amp_features columns the discriminator sees (hmamp.motion.features layout):
-# "all", or "tool": the tool axis and the head direction only ([6:9] and [11:14]), which the
-# robot's wrist can match whatever its arm kinematics, so the discriminator must judge the swing.
-AMP_FEATURE_SETS = {"all": list(range(FEATURE_DIM)), "tool": [6, 7, 8, 11, 12, 13]}
+# Which amp_features columns the discriminator sees (hmamp.motion.features layout): "all";
+# "tool": the tool axis and the head direction only ([6:9] and [11:14]), which the robot's wrist
+# can match whatever its arm kinematics; "swing": those and the head's place relative to the
+# nail ([14:17], m), so a hammer pushed straight down no longer looks like a human at rest.
+AMP_FEATURE_SETS = {"all": list(range(FEATURE_DIM)), "tool": [6, 7, 8, 11, 12, 13],
+                    "swing": [6, 7, 8, 11, 12, 13, 14, 15, 16]}
 from hmamp.progress import bar
 from hmamp.sim.env import HammerEnv
 
@@ -96,6 +99,8 @@ class AMPRunner:
         # the strike's time budget and the distance potential use exactly PPO's discount
         env_cfg = dataclasses.replace(cfg.env, reward_gamma=cfg.ppo.gamma)
         self.env = HammerEnv(env_cfg, seed=cfg.seed)
+        if cfg.env.start_pose_fraction > 0:  # reference state initialisation from the clips
+            self.env.set_start_poses(motion_start_poses(self.env.model, cfg.env, cfg.motions))
         self.obs_layout = tuple((str(n), int(s)) for n, s in self.env.obs_layout)
         self.num_envs = self.env.num_envs
         self.reward_scale = float(cfg.env.control_dt) if cfg.reward_dt_scale else 1.0

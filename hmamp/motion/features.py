@@ -12,6 +12,7 @@ index  feature
 9      elbow angle: angle between forearm and upper arm, rad (0 = straight arm)
 10     wrist angle: angle between tool axis and forearm, rad (0 = tool along forearm)
 11:14  tool-head offset direction, unit vector mid -> head (which way the face points)
+14:17  head position relative to the target (the point struck), m: where the swing is
 ====== ============================================================================
 
 The authors' clip columns are these numbers in another form: ``ang_HipElb_x = arccos(f[0]) / pi``,
@@ -20,6 +21,9 @@ The authors' clip columns are these numbers in another form: ``ang_HipElb_x = ar
 ``ang_hammer_x = arccos(f[6]) / pi``, ``ang_hammer_z = arccos(f[8]) / pi``,
 ``ang_elbWrt_hipElb = f[9] / pi`` and ``ang_hammerHandleMid_elbWrt = f[10] / pi``.
 Only differences of positions enter, so the features do not depend on where the arm stands.
+Columns 0:14 are directions and angles (scale-free); 14:17 place the head on its path to the
+target, in metres, the one figure that tells a wind-up from a hammer pushed straight down
+(a translated tool keeps every direction).
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 FEATURE_ROLES = ("pivot", "elbow", "wrist", "grasp", "handle", "mid", "head")
-FEATURE_DIM = 14
+FEATURE_DIM = 17
 
 PIVOT, ELBOW, WRIST, GRASP, HANDLE, MID, HEAD = range(len(FEATURE_ROLES))
 _EPS = 1e-9  # m: a segment shorter than this has no direction (its unit vector is 0)
@@ -86,8 +90,8 @@ def amp_features(keypoints: np.ndarray, target: np.ndarray | None = None) -> np.
 
     ``keypoints`` are in ``FEATURE_ROLES`` order, any leading batch shape (a clip ``(T, 7, 3)``,
     the robot ``(num_envs, 7, 3)``). ``target (..., 3)`` is the point struck (the nail head);
-    ``None`` means the keypoints are already in the strike-plane frame (the human clips).
-    Returns float32.
+    ``None`` means the keypoints are already in the strike-plane frame with the target at the
+    origin. Returns float32.
     """
     kp = np.asarray(keypoints, dtype=np.float64)
     if kp.shape[-2:] != (len(FEATURE_ROLES), 3):
@@ -96,7 +100,8 @@ def amp_features(keypoints: np.ndarray, target: np.ndarray | None = None) -> np.
     fore = kp[..., WRIST, :] - kp[..., ELBOW, :]
     tool = kp[..., MID, :] - kp[..., HANDLE, :]
     head = kp[..., HEAD, :] - kp[..., MID, :]
-    seg = np.stack([upper, fore, tool, head], axis=-2)  # (..., 4, 3)
+    to_head = kp[..., HEAD, :] - (0.0 if target is None else np.asarray(target, dtype=np.float64))
+    seg = np.stack(np.broadcast_arrays(upper, fore, tool, head, to_head), axis=-2)  # (..., 5, 3)
     if target is not None:  # yaw about z, as strike_plane_rotation, without building matrices
         c, s = _yaw_cos_sin(kp[..., PIVOT, :], target)
         c, s = c[..., None], s[..., None]
@@ -104,11 +109,12 @@ def amp_features(keypoints: np.ndarray, target: np.ndarray | None = None) -> np.
         seg = np.broadcast_to(seg, np.broadcast_shapes(seg.shape, c.shape + (3,))).copy()
         seg[..., 0] = c * x + s * y
         seg[..., 1] = c * y - s * x
-    dirs = unit(seg)
+    dirs = unit(seg[..., :4, :])
     batch = dirs.shape[:-2]
     out = np.empty(batch + (FEATURE_DIM,), dtype=np.float32)
     out[..., 0:9] = dirs[..., :3, :].reshape(batch + (9,))
     out[..., 9] = angle_between(dirs[..., 1, :], dirs[..., 0, :])
     out[..., 10] = angle_between(dirs[..., 2, :], dirs[..., 1, :])
     out[..., 11:14] = dirs[..., 3, :]
+    out[..., 14:17] = seg[..., 4, :]
     return out

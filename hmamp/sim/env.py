@@ -99,6 +99,9 @@ class EnvConfig:
     # (start_height above its head, m) instead of at home, so knocks are found early.
     start_near_nail: float = 0.0
     start_height: tuple[float, float] = (0.03, 0.25)
+    # Reference state initialisation: this fraction of episodes starts at rest in a pose of the
+    # table given to HammerEnv.set_start_poses (the trainer makes it from the motion clips).
+    start_pose_fraction: float = 0.0
     w_distance: float = 1.0
     force_scale: float = 100.0  # N, F_d
     w_torque: float = 0.0  # penalty per (N*m)^2, summed over joints
@@ -169,6 +172,7 @@ class HammerEnv:
         self._return = np.zeros(n)
         self._nail_xy = np.zeros((n, 2))
         self._near_table: tuple[np.ndarray, np.ndarray] | None = None
+        self.start_poses = None  # a hmamp.sim.start_poses.StartPoses, see set_start_poses
         self._closeness = np.zeros(n)
         self._obs_noise_q = np.zeros((n, 7))
         self.reset()
@@ -208,6 +212,10 @@ class HammerEnv:
             near = self.rng.random(k) < cfg.start_near_nail
             if near.any():
                 home[near] = self._near_nail_pose(nail_xy[near])
+        if cfg.start_pose_fraction > 0 and self.start_poses is not None:
+            ref = self.rng.random(k) < cfg.start_pose_fraction
+            if ref.any():
+                home[ref] = self.start_poses.sample(nail_xy[ref], self.rng)
         self.backend.set_state(ids, np.column_stack([home, np.zeros(k)]), np.zeros((k, self.backend.nv)), home)
         self.backend.forward(ids)
         self._q_ref[ids] = home
@@ -215,6 +223,11 @@ class HammerEnv:
         self._prev_action[ids] = 0.0
         self._step[ids] = 0
         self._return[ids] = 0.0
+
+    def set_start_poses(self, start_poses) -> None:
+        """Use ``start_poses`` (:class:`hmamp.sim.start_poses.StartPoses`) for the fraction
+        ``cfg.start_pose_fraction`` of the episodes that start from now on."""
+        self.start_poses = start_poses
 
     def _near_nail_pose(self, nail_xy: np.ndarray) -> np.ndarray:
         """Joint angles (k, 7) with the head roughly above each nail: the nearest of a table of

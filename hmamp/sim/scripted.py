@@ -13,15 +13,19 @@ from hmamp.sim import gen3
 
 
 def solve_ik(model: mujoco.MjModel, head_target: np.ndarray, q0: np.ndarray | None = None,
-             iters: int = 200, site: str = "head") -> np.ndarray:
+             iters: int = 200, site: str = "head", pitch: float = 0.0) -> np.ndarray:
     """Joint angles (7,) that put ``site`` at ``head_target`` with the hammer face down and the
-    handle pointing radially away from the base (damped least squares, position + orientation)."""
+    handle pointing radially away from the base (damped least squares, position + orientation).
+    ``pitch`` (rad) tilts the hammer about the horizontal axis across the strike plane: positive
+    raises the handle's far end (the face turns toward the base, as at the top of a wind-up)."""
     data = mujoco.MjData(model)
     q = np.array(gen3.HOME_QPOS if q0 is None else q0, dtype=np.float64)
     sid = model.site(site).id
     yaw = np.arctan2(head_target[1], head_target[0])
     c, s = np.cos(yaw), np.sin(yaw)
-    r_target = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])  # hammer axes: x radial, z up
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    r_pitch = np.array([[cp, 0, -sp], [0, 1.0, 0], [sp, 0, cp]])  # about -y: x tilts up
+    r_target = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]]) @ r_pitch  # hammer axes: x radial, z up
     jp, jr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
     lo = np.where(model.jnt_limited[:7], model.jnt_range[:7, 0], -np.inf)
     hi = np.where(model.jnt_limited[:7], model.jnt_range[:7, 1], np.inf)

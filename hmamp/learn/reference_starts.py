@@ -1,0 +1,26 @@
+"""Reference state initialisation from the motion clips: start poses along the human swing."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hmamp.motion.clip import default_motion_paths, load_clips
+from hmamp.motion.dataset import clip_features
+from hmamp.sim.env import NAIL_HEAD_Z, EnvConfig
+from hmamp.sim.start_poses import StartPoses, reference_start_poses, tool_pitch
+
+MIN_HEAD_HEIGHT = 0.05  # m above the nail: lower frames would start on (or in) the nail
+FRAME_STRIDE = 2  # every other 50 Hz frame: neighbours differ by millimetres
+NUM_RADII = 6  # nail distances in the table
+
+
+def motion_start_poses(model, env_cfg: EnvConfig, motions: list[str]) -> StartPoses:
+    """The arm's poses for the clips' frames (head >= ``MIN_HEAD_HEIGHT`` above the strike point,
+    at the control rate), for nails across ``env_cfg``'s nail region."""
+    frames = np.concatenate([clip_features(c, env_cfg.control_dt) for c in load_clips(motions or default_motion_paths())])
+    frames = frames[frames[:, 16] >= MIN_HEAD_HEIGHT][::FRAME_STRIDE]
+    x_lo, x_hi = env_cfg.nail_x
+    y_far = max(abs(env_cfg.nail_y[0]), abs(env_cfg.nail_y[1]))
+    y_near = 0.0 if env_cfg.nail_y[0] <= 0.0 <= env_cfg.nail_y[1] else min(abs(env_cfg.nail_y[0]), abs(env_cfg.nail_y[1]))
+    radii = np.linspace(np.hypot(x_lo, y_near), np.hypot(x_hi, y_far), NUM_RADII)
+    return reference_start_poses(model, frames[:, 14:17], tool_pitch(frames[:, 6:9]), radii, NAIL_HEAD_Z)

@@ -1,0 +1,84 @@
+"""Start poses along a reference swing: reference state initialisation (Peng et al., AMP).
+
+A table of joint angles, one per (nail distance, reference frame), that put the hammer head
+where the reference puts it relative to the point struck, with the hammer pitched as the
+reference's tool axis. Nails anywhere on the table are served by turning joint 1 (a vertical
+axis through the base origin) toward the nail, so the table needs only the nail's distance.
+Training episodes can start from these poses (``EnvConfig.start_pose_fraction``): the learner
+then meets the raised, wound-up states of a human swing from the first iteration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from hmamp.sim import gen3
+from hmamp.sim.scripted import solve_ik
+
+MAX_POSITION_ERROR = 0.02  # m: reference frames the arm cannot reach closer than this are dropped
+
+
+@dataclass
+class StartPoses:
+    """``poses (R, M, 7)`` rad for nails at ``radii (R,)`` m from the base on +x, and the
+    reference frames they come from (``frames (M,)``, indices into the offsets given).
+    ``yaw_sign``: +1 if joint 1 turns the arm counter-clockwise seen from above, else -1."""
+
+    radii: np.ndarray
+    poses: np.ndarray
+    frames: np.ndarray
+    yaw_sign: float
+
+    def sample(self, nail_xy: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """One random reference pose (k, 7) per nail ``nail_xy (k, 2)``, turned toward it."""
+        r = np.hypot(nail_xy[:, 0], nail_xy[:, 1])
+        ri = np.argmin(np.abs(self.radii[None, :] - r[:, None]), axis=1)
+        q = self.poses[ri, rng.integers(0, self.poses.shape[1], len(nail_xy))].copy()
+        q[:, 0] += self.yaw_sign * np.arctan2(nail_xy[:, 1], nail_xy[:, 0])
+        return q
+
+
+def tool_pitch(tool_axis: np.ndarray) -> np.ndarray:
+    """Pitch (rad) of tool-axis directions ``(..., 3)`` in the strike-plane frame: 0 pointing
+    along +x (toward and past the target), positive tilted up."""
+    return np.arctan2(tool_axis[..., 2], tool_axis[..., 0])
+
+
+def reference_start_poses(model: mujoco.MjModel, head_offsets: np.ndarray, pitches: np.ndarray,
+                          radii: np.ndarray, nail_head_z: float) -> StartPoses:
+    """Solve the table. ``head_offsets (M, 3)`` m, head minus target in the strike-plane frame;
+    ``pitches (M,)`` rad (:func:`tool_pitch`); nails at ``radii`` m on +x, heads at ``nail_head_z``.
+
+    Frames that some radius cannot reach within ``MAX_POSITION_ERROR`` are dropped for all radii.
+    Raises ``ValueError`` when none is left.
+    """
+    head_offsets = np.asarray(head_offsets, np.float64)
+    radii = np.asarray(radii, np.float64)
+    data = mujoco.MjData(model)
+    sid = model.site("head").id
+    poses = np.zeros((len(radii), len(head_offsets), 7))
+    ok = np.ones(len(head_offsets), bool)
+    for i, r in enumerate(radii):
+        q = gen3.HOME_QPOS.astype(np.float64)
+        for m in np.argsort(head_offsets[:, 2]):  # low to high, each warm-started from the last
+            target = np.array([r, 0.0, nail_head_z]) + head_offsets[m]
+            best, best_err = q, np.inf
+            for start in (q, gen3.HOME_QPOS):  # the warm start can sit in a worse branch
+                cand = solve_ik(model, target, start, pitch=float(pitches[m]))
+                data.qpos[:7] = cand
+                mujoco.mj_kinematics(model, data)
+                err = np.linalg.norm(data.site_xpos[sid] - target)
+                if err < best_err:
+                    best, best_err = cand, err
+                if err <= MAX_POSITION_ERROR:
+                    break
+            ok[m] &= best_err <= MAX_POSITION_ERROR
+            poses[i, m] = q = best
+    if not ok.any():
+        raise ValueError("no reference frame is reachable by the arm")
+    keep = np.flatnonzero(ok)
+    yaw_sign = float(np.sign(data.xaxis[model.jnt("joint_1").id][2]))  # the world z of joint 1's axis
+    return StartPoses(radii, poses[:, keep], keep, yaw_sign)

@@ -1,0 +1,53 @@
+"""Reference state initialisation: start poses along a swing, turned toward any nail."""
+
+import numpy as np
+import pytest
+
+from hmamp.motion.features import amp_features
+from hmamp.sim.env import NAIL_HEAD_Z, EnvConfig, HammerEnv
+from hmamp.sim.start_poses import reference_start_poses, tool_pitch
+
+NAILS = np.array([[0.6, 0.0], [0.5, 0.15], [0.7, -0.18], [0.48, -0.05]])
+
+
+def test_tool_pitch_known_answers():
+    np.testing.assert_allclose(tool_pitch(np.array([[1.0, 0, 0], [0, 0, 1.0], [-1.0, 0, 0], [1.0, 0, -1.0]])),
+                               [0.0, np.pi / 2, np.pi, -np.pi / 4])
+
+
+@pytest.fixture(scope="module")
+def posed_env():
+    env = HammerEnv(EnvConfig(num_envs=4, threads=1, randomize=False, obs_noise=False, start_pose_fraction=1.0))
+    offsets = np.array([[0.0, 0.0, 0.15], [0.0, 0.0, 0.3], [-0.1, 0.0, 0.45]])
+    pitches = np.radians([10.0, 15.0, 110.0])
+    table = reference_start_poses(env.model, offsets, pitches, np.array([0.5, 0.6, 0.7]), NAIL_HEAD_Z)
+    env.set_start_poses(table)
+    return env, offsets, pitches, table
+
+
+def test_start_poses_put_head_and_hammer_where_the_reference_does(posed_env):
+    env, offsets, pitches, table = posed_env
+    assert table.poses.shape == (3, 3, 7) and list(table.frames) == [0, 1, 2]
+    for seed in range(3):
+        env.reset(seed=seed, nail_xy=NAILS)
+        f = amp_features(env.keypoints(), env.targets())
+        # the sampled frame is the one whose head height matches; x/y within the table's radius step
+        m = np.argmin(np.abs(f[:, 16:17] - offsets[None, :, 2]), axis=1)
+        np.testing.assert_allclose(f[:, 16], offsets[m, 2], atol=0.03)
+        np.testing.assert_allclose(f[:, 15], 0.0, atol=0.03)  # in the strike plane, whatever the nail's yaw
+        np.testing.assert_allclose(f[:, 14], offsets[m, 0], atol=0.06)
+        np.testing.assert_allclose(tool_pitch(f[:, 6:9]), pitches[m], atol=np.radians(8))
+
+
+def test_start_pose_fraction_zero_starts_at_home(posed_env):
+    env, *_ = posed_env
+    home = HammerEnv(EnvConfig(num_envs=4, threads=1, randomize=False, obs_noise=False))
+    home.set_start_poses(posed_env[3])  # a table alone changes nothing
+    home.reset(nail_xy=NAILS)
+    np.testing.assert_allclose(home.backend.qpos[:, :7], np.tile(home.default_qpos, (4, 1)), atol=1e-6)
+
+
+def test_unreachable_reference_is_refused(posed_env):
+    env, *_ = posed_env
+    with pytest.raises(ValueError, match="reachable"):
+        reference_start_poses(env.model, np.array([[0.0, 0.0, 3.0]]), np.zeros(1), np.array([0.6]), NAIL_HEAD_Z)
