@@ -213,3 +213,27 @@ def test_stage2_switches_both_weights():
     stored = runner.alg.storage.rewards.squeeze(-1)
     torch.testing.assert_close(stored, 0.3 * runner.last_rollout["goal"] + 1.0 * runner.last_rollout["style"],
                                rtol=1e-6, atol=1e-6)
+
+
+def test_style_steps_limits_the_style_reward_to_the_start_of_each_episode():
+    # 4-step rollouts: iteration 1 holds episode steps 0-3, iteration 2 steps 4-7 (no episode ends).
+    cfg = config_io.override(tiny_config(0.4), ["style_steps=6"])
+    runner = AMPRunner(cfg, None, progress=False)
+    runner.collect()
+    runner.alg.storage.clear()
+    assert float(runner.last_rollout["style"].sum()) > 0  # steps 0-3 keep their style reward
+    runner.collect()
+    style = runner.last_rollout["style"]
+    assert float(style[:2].sum()) > 0 and (style[2:] == 0).all()  # steps 4, 5 count; 6, 7 do not
+    stored = runner.alg.storage.rewards.squeeze(-1)
+    torch.testing.assert_close(stored, 0.6 * runner.last_rollout["goal"] + 0.4 * style, rtol=1e-6, atol=1e-6)
+
+
+def test_reference_starts_come_from_the_clips():
+    cfg = config_io.override(tiny_config(0.4), ["env.start_pose_fraction=1.0"])
+    runner = AMPRunner(cfg, None, progress=False)
+    assert runner.env.start_poses is not None and runner.env.start_poses.poses.shape[1] >= 5
+    heights = runner.env.keypoints()[:, 6, 2] - runner.env.targets()[:, 2]
+    home = AMPRunner(tiny_config(0.4), None, progress=False)
+    home_height = home.env.keypoints()[:, 6, 2] - home.env.targets()[:, 2]
+    assert np.abs(heights - home_height).max() > 0.02  # the episodes start along the clip's swing

@@ -79,6 +79,11 @@ class TrainConfig:
     stage2_start: int = 0
     stage2_goal_weight: float = 0.3
     stage2_style_weight: float = 1.0
+    # The style reward counts in the first style_steps control steps of an episode only (0 = all).
+    # The episode ends on the knock, so an unlimited style reward is an alive bonus: a strong
+    # one pays more for holding a human-like wind-up than for striking from it. Limited to the
+    # strike's time budget (env.force_budget_steps), the style shapes the strike instead.
+    style_steps: int = 0
     reward_dt_scale: bool = False  # multiply the mixed reward by the control period (legged_gym)
     motions: list[str] = field(default_factory=list)  # clip files or folders; [] = the built-in clip
     device: str = "cpu"  # torch device of the networks: "cpu", "cuda", "auto"
@@ -158,6 +163,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.amp.history >= 1, "amp.history", "must be >= 1"),
         (cfg.style_ramp_start >= 0, "style_ramp_start", "must be >= 0"),
         (cfg.stage2_start >= 0, "stage2_start", "must be >= 0"),
+        (cfg.style_steps >= 0, "style_steps", "must be >= 0"),
         (cfg.stage2_goal_weight >= 0 and cfg.stage2_style_weight >= 0, "stage2_goal_weight", "weights must be >= 0"),
         (cfg.amp.features in ("all", "tool", "swing"), "amp.features", "must be 'all', 'tool' or 'swing'"),
         (0.0 <= cfg.env.start_pose_fraction <= 1.0, "env.start_pose_fraction", "must be in [0, 1]"),

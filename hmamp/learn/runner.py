@@ -189,7 +189,7 @@ class AMPRunner:
         torch.set_num_threads(1)
         try:
             with torch.inference_mode():
-                goal, steps_info, env_s = self._rollout(windows)
+                goal, steps_info, env_s, episode_step = self._rollout(windows)
         finally:
             torch.set_num_threads(self.torch_threads)
         style = torch.zeros(steps, n)
@@ -202,6 +202,9 @@ class AMPRunner:
                 r_s, d = self.amp.style_reward(flat)
                 self.amp.record(flat)
                 style = r_s.reshape(steps, n).cpu()
+                if cfg.style_steps > 0:
+                    style = style * torch.from_numpy(episode_step < cfg.style_steps)
+                    r_s = style.reshape(-1).to(self.device)
                 beta = self.style_weight_now()
                 self.alg.storage.rewards += (self.reward_scale * beta * r_s).reshape(steps, n, 1)
                 out.update({"reward/style": float(style.mean()), "amp/D_policy_rollout": float(d.mean()),
@@ -231,17 +234,20 @@ class AMPRunner:
         frac = (self.iteration - cfg.style_ramp_start) / cfg.style_ramp_iterations
         return cfg.style_weight * float(np.clip(frac, 0.0, 1.0))
 
-    def _rollout(self, windows: torch.Tensor | None) -> tuple[torch.Tensor, list[tuple[dict, np.ndarray]], float]:
+    def _rollout(self, windows: torch.Tensor | None) -> tuple[torch.Tensor, list[tuple[dict, np.ndarray]], float, np.ndarray]:
         """Step all envs ``num_steps_per_env`` times, storing transitions with the goal part of the reward.
 
         Fills ``windows[t]`` (N, H + 1, F) with each transition's discriminator window when given.
-        Returns the goal rewards (T, N), each step's ``(info, done)`` and the seconds spent in ``env.step``.
+        Returns the goal rewards (T, N), each step's ``(info, done)``, the seconds spent in
+        ``env.step`` and each transition's step index in its episode (T, N).
         """
         cfg, steps = self.cfg, self.cfg.num_steps_per_env
         goal = torch.zeros(steps, self.num_envs)
         steps_info: list[tuple[dict, np.ndarray]] = []
+        episode_step = np.zeros((steps, self.num_envs), np.int64)
         env_s = 0.0
         for t in range(steps):
+            episode_step[t] = self.env.episode_step
             actions = self.alg.act(self.obs)
             t0 = time.perf_counter()
             obs, r_goal, terminated, truncated, info = self.env.step(actions.cpu().numpy())
@@ -261,7 +267,7 @@ class AMPRunner:
             self.alg.process_env_step(self.obs, reward.to(self.device), torch.as_tensor(done, device=self.device),
                                       {"time_outs": time_outs})
             steps_info.append((info, done))
-        return goal, steps_info, env_s
+        return goal, steps_info, env_s, episode_step
 
     def _track_episodes(self, info: dict, done: np.ndarray, r_style: np.ndarray) -> None:
         terms = dict(info.get("reward_terms", {}))

@@ -378,6 +378,11 @@ class HammerEnv:
         return obs, reward.astype(np.float32), terminated, truncated, info
 
     # -- observations --------------------------------------------------------------------
+    @property
+    def episode_step(self) -> np.ndarray:
+        """Control steps taken in each env's current episode (N,), int (0 right after a reset)."""
+        return self._step.copy()
+
     def keypoints(self) -> np.ndarray:
         """Current robot keypoints (N, 7, 3) in KEYPOINT_ROLES order."""
         s = self.backend.sensordata
