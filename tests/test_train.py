@@ -237,3 +237,26 @@ def test_reference_starts_come_from_the_clips():
     home = AMPRunner(tiny_config(0.4), None, progress=False)
     home_height = home.env.keypoints()[:, 6, 2] - home.env.targets()[:, 2]
     assert np.abs(heights - home_height).max() > 0.02  # the episodes start along the clip's swing
+
+
+def test_knock_style_gate_scales_the_knock_by_the_episode_style():
+    cfg = config_io.override(tiny_config(0.4, num_envs=3), ["knock_style_gate=0.8"])
+    runner = AMPRunner(cfg, None, progress=False)
+    runner.collect()  # fills storage (4 steps); the gate is applied to made-up knocks below
+    runner.alg.storage.rewards.zero_()
+    runner._style_sum.zero_()
+    runner._style_count.zero_()
+    r_s = torch.tensor([[0.2, 0.5, 1.0], [0.4, 0.5, 0.0], [0.9, 0.1, 0.3], [0.5, 0.5, 0.5]])
+    force = np.array([[0.0, 0.0, 10.0], [100.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 50.0, 0.0]], np.float32)
+    done = np.array([[0, 0, 1], [1, 0, 0], [0, 0, 0], [0, 1, 0]], bool)
+    info = [({"reward_terms": {"force": force[t]}}, done[t]) for t in range(4)]
+    stats = runner._gate_knocks(r_s, info)
+    factor = lambda mean: 0.2 + 0.8 * mean  # noqa: E731
+    expected = torch.zeros(4, 3)
+    expected[0, 2] = 0.6 * 10.0 * (factor(1.0) - 1.0)  # env 2: knock on its first step, style 1.0
+    expected[1, 0] = 0.6 * 100.0 * (factor(0.3) - 1.0)  # env 0: mean of 0.2 and 0.4
+    expected[3, 1] = 0.6 * 50.0 * (factor(0.4) - 1.0)  # env 1: mean of 0.5, 0.5, 0.1, 0.5
+    torch.testing.assert_close(runner.alg.storage.rewards.squeeze(-1), expected, rtol=1e-5, atol=1e-5)
+    assert stats["reward/knock_style_factor"] == pytest.approx((factor(1.0) + factor(0.3) + factor(0.4)) / 3, rel=1e-5)
+    # episodes that ended start their mean afresh: env 2 restarted after step 0
+    assert runner._style_count.tolist() == [2.0, 0.0, 3.0]

@@ -84,6 +84,10 @@ class TrainConfig:
     # one pays more for holding a human-like wind-up than for striking from it. Limited to the
     # strike's time budget (env.force_budget_steps), the style shapes the strike instead.
     style_steps: int = 0
+    # Style-gated knock: the knock's force reward is multiplied by (1 - g) + g * (the episode's
+    # mean style reward up to the knock), g = knock_style_gate (0 = off). The style then pays
+    # at the strike, for the whole swing that led to it, instead of per step alive.
+    knock_style_gate: float = 0.0
     reward_dt_scale: bool = False  # multiply the mixed reward by the control period (legged_gym)
     motions: list[str] = field(default_factory=list)  # clip files or folders; [] = the built-in clip
     device: str = "cpu"  # torch device of the networks: "cpu", "cuda", "auto"
@@ -164,6 +168,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.style_ramp_start >= 0, "style_ramp_start", "must be >= 0"),
         (cfg.stage2_start >= 0, "stage2_start", "must be >= 0"),
         (cfg.style_steps >= 0, "style_steps", "must be >= 0"),
+        (0.0 <= cfg.knock_style_gate <= 1.0, "knock_style_gate", "must be in [0, 1]"),
         (cfg.stage2_goal_weight >= 0 and cfg.stage2_style_weight >= 0, "stage2_goal_weight", "weights must be >= 0"),
         (cfg.amp.features in ("all", "tool", "swing"), "amp.features", "must be 'all', 'tool' or 'swing'"),
         (0.0 <= cfg.env.start_pose_fraction <= 1.0, "env.start_pose_fraction", "must be in [0, 1]"),

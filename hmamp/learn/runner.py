@@ -131,6 +131,8 @@ class AMPRunner:
         self.last_rollout: dict[str, torch.Tensor] = {}
         self._ep_terms: dict[str, np.ndarray] = {}
         self._ep_len = np.zeros(self.num_envs, np.int64)
+        self._style_sum = torch.zeros(self.num_envs)  # style reward so far in each episode
+        self._style_count = torch.zeros(self.num_envs)
         self._recent: deque[dict[str, float]] = deque(maxlen=max(100, self.num_envs))
         self._writer = None
         self._metrics: MetricsCSV | None = None
@@ -209,11 +211,35 @@ class AMPRunner:
                 self.alg.storage.rewards += (self.reward_scale * beta * r_s).reshape(steps, n, 1)
                 out.update({"reward/style": float(style.mean()), "amp/D_policy_rollout": float(d.mean()),
                             "amp/style_weight": beta})
+                if cfg.knock_style_gate > 0:
+                    out.update(self._gate_knocks(r_s.reshape(steps, n).cpu(), steps_info))
             self.alg.compute_returns(self.obs)
         for t, (info, done) in enumerate(steps_info):
             self._track_episodes(info, done, style[t].numpy())
-        self.last_rollout = {"goal": goal, "style": style}
+        self.last_rollout = {
+            "goal": goal, "style": style, "done": torch.from_numpy(np.stack([d for _, d in steps_info])),
+            "force": torch.from_numpy(np.stack([i["reward_terms"]["force"] for i, _ in steps_info])),
+        }
         return out
+
+    def _gate_knocks(self, r_s: torch.Tensor, steps_info: list[tuple[dict, np.ndarray]]) -> dict[str, float]:
+        """Scale each knock's force reward in storage by ``(1 - g) + g * mean style`` of its episode."""
+        g, weight = self.cfg.knock_style_gate, self.goal_weight_now()
+        factors = []
+        for t, (info, done) in enumerate(steps_info):
+            self._style_sum += r_s[t]
+            self._style_count += 1
+            force = torch.as_tensor(info["reward_terms"]["force"], dtype=torch.float32)
+            factor = (1.0 - g) + g * self._style_sum / self._style_count
+            knocked = force > 0
+            if knocked.any():
+                factors.append(factor[knocked])
+            extra = self.reward_scale * weight * force * (factor - 1.0)
+            self.alg.storage.rewards[t] += extra.reshape(-1, 1).to(self.device)
+            ended = torch.from_numpy(done)
+            self._style_sum[ended] = 0.0
+            self._style_count[ended] = 0.0
+        return {"reward/knock_style_factor": float(torch.cat(factors).mean())} if factors else {}
 
     def _in_stage2(self) -> bool:
         return self.cfg.stage2_start > 0 and self.iteration >= self.cfg.stage2_start
@@ -424,6 +450,8 @@ class AMPRunner:
         self.obs = self._obs(self.env.reset())
         self._reset_history(np.ones(self.num_envs, bool))
         self._ep_len[:] = 0
+        self._style_sum.zero_()
+        self._style_count.zero_()
         for v in self._ep_terms.values():
             v[:] = 0.0
 
