@@ -128,26 +128,37 @@ def main(argv: list[str] | None = None) -> int:
         report["rl_noamp"] = {"evaluations": b_evals, "throughput": b_tp}
     report["baseline_frechet_m"] = baseline
 
+    def knocks_with_swing(e: dict) -> bool:
+        return e["success"] >= SUCCESS_GOAL and e["swing"] >= SWING_GOAL
+
     def skilled(e: dict) -> bool:
         human_like = np.isfinite(baseline) and e["frechet_m"] <= FRECHET_RATIO_GOAL * baseline
-        return e["success"] >= SUCCESS_GOAL and e["swing"] >= SWING_GOAL and bool(human_like)
+        return knocks_with_swing(e) and bool(human_like)
 
     t0 = time.time()
     evals, tp = train_and_evaluate(cfg, out / "hmamp", args.minutes, args.eval_minutes, args.trials, args.seed,
                                    humans, stop_when=skilled, label="hmamp")
     reached = next((e for e in evals if skilled(e)), None)
+    swinging = next((e for e in evals if knocks_with_swing(e)), None)
     report["hmamp"] = {"evaluations": evals, "throughput": tp, "wall_minutes_with_eval": (time.time() - t0) / 60}
     report["time_to_skill_minutes"] = reached["train_minutes"] if reached else None
+    # The Frechet criterion alone can be out of reach: the human paths start at the strike point,
+    # the arm's head 0.275 m above the nail, so no robot path comes closer than that.
+    report["time_to_knocks_with_swing_minutes"] = swinging["train_minutes"] if swinging else None
     if reached:
         print(f"skill reached after {reached['train_minutes']:.1f} training minutes ({reached['env_steps']} env steps)")
     else:
         print(f"skill not reached within {args.minutes:g} training minutes")
+    if swinging:
+        print(f"knocks >= 95 % with a swing in >= 95 % after {swinging['train_minutes']:.1f} training minutes "
+              f"(Frechet {swinging['frechet_m']:.3f} m)")
     print(f"throughput: {tp['train_steps_per_s']:.0f} env steps/s training, {tp['env_only_steps_per_s']:.0f} env-only "
           f"(ratio {tp['ratio']:.2f}, goal >= 0.5); RL-noAMP Frechet {baseline:.3f} m")
     if args.json:
         write_json(args.json, report)
     else:
-        json.dump({k: report[k] for k in ("time_to_skill_minutes", "baseline_frechet_m")}, sys.stdout)
+        json.dump({k: report[k] for k in ("time_to_skill_minutes", "time_to_knocks_with_swing_minutes",
+                                          "baseline_frechet_m")}, sys.stdout)
         print()
     return 0
 

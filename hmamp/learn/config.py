@@ -115,21 +115,23 @@ def _cpu() -> TrainConfig:
       (hovering must not pay), and the knock outweighs the style reward of a whole episode (an
       alive bonus of at most 0.4 per step); a knock inside the first 50 steps (1 s) is paid
       gamma**-t, so a backswing costs no discounting;
-    * the style reward ramps in after the task is found (iterations 500-650): from the start,
-      the style prior lifts the hammer away from the nail and no knock is ever found;
-    * the discriminator is kept from saturating (D -> -1 on the policy, r_s -> 0) by a strong
-      gradient penalty (40), a low learning rate (2e-5), one update per iteration, and by
-      judging the tool's swing only (amp.features = "tool"): on all 14 features it told the
-      robot's arm from the human's at once (D_policy -0.97, r_s 0.08); on the tool's 6, D_policy
-      stays near -0.65 (r_s 0.3);
-    * stage 2 (iterations 1300-2000): goal weight 0.3, style weight 1.0. Only this stronger style
-      term made the backswing appear (50 % of strikes at iteration 2000; none at 1300).
+    * the discriminator sees the tool and where the head is relative to the nail
+      (amp.features = "swing"): with it the style reward guides the head to the nail from the
+      first iteration (on directions alone, or on all 14 arm directions, it lifted the hammer
+      away and no knock was found unless the style was ramped in after the task);
+    * it is kept from saturating (D -> -1 on the policy, r_s -> 0) by a strong gradient
+      penalty (40), a low learning rate (2e-5) and one update per iteration;
+    * 30 % of the episodes start at rest in a pose along the human clips' swing (reference
+      state initialisation), so raised, wound-up states are met from the first iteration.
+
+    Measured limits: a stronger style term (goal 0.3, style 1.0) makes the arm wind up like the
+    clips, but then it holds the wind-up (the style reward is paid per step alive) and stops
+    knocking; this recipe knocks, straight down. See the README.
     """
-    cfg = TrainConfig(num_iterations=2000, stage2_start=1300, env=EnvConfig(num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE,
-                                    force_budget_steps=50))
-    cfg.style_ramp_start, cfg.style_ramp_iterations = 500, 150
+    cfg = TrainConfig(num_iterations=1000, env=EnvConfig(num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE,
+                                                          force_budget_steps=50, start_pose_fraction=0.3))
     cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 40.0, 2e-5, 1
-    cfg.amp.features = "tool"
+    cfg.amp.features = "swing"
     return cfg
 
 
