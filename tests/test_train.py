@@ -260,3 +260,11 @@ def test_knock_style_gate_scales_the_knock_by_the_episode_style():
     assert stats["reward/knock_style_factor"] == pytest.approx((factor(1.0) + factor(0.3) + factor(0.4)) / 3, rel=1e-5)
     # episodes that ended start their mean afresh: env 2 restarted after step 0
     assert runner._style_count.tolist() == [2.0, 0.0, 3.0]
+
+
+def test_reference_time_scale_plays_the_clips_slower():
+    fast = AMPRunner(tiny_config(0.4), None, progress=False)
+    slow = AMPRunner(config_io.override(tiny_config(0.4), ["amp.time_scale=2.5"]), None, progress=False)
+    assert slow.motion.dt == pytest.approx(fast.motion.dt / 2.5)
+    # 2.5x more reference frames per clip: the same swing spread over 2.5x the time
+    assert len(slow.motion.frames[0]) == pytest.approx(2.5 * len(fast.motion.frames[0]), rel=0.05)

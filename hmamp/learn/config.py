@@ -55,6 +55,10 @@ class AMPConfig:
     batch_size: int = 512  # reference and policy windows per step (each)
     replay_size: int = 100_000  # policy windows kept
     gamma_d: float = 0.25  # style reward r_s = max(0, 1 - gamma_d (D - 1)^2)
+    # Play the reference clips this many times slower (> 1). A person turns the hammer at up
+    # to ~10 rad/s, several times what the Gen3's joint speed limits allow; slowed down, the
+    # human swing becomes one the arm can perform.
+    time_scale: float = 1.0
 
 
 @dataclass
@@ -167,6 +171,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.style_weight >= 0, "style_weight", "must be >= 0"),
         (cfg.goal_weight >= 0, "goal_weight", "must be >= 0"),
         (cfg.amp.history >= 1, "amp.history", "must be >= 1"),
+        (cfg.amp.time_scale > 0, "amp.time_scale", "must be > 0"),
         (cfg.style_ramp_start >= 0, "style_ramp_start", "must be >= 0"),
         (cfg.stage2_start >= 0, "stage2_start", "must be >= 0"),
         (cfg.style_steps >= 0, "style_steps", "must be >= 0"),

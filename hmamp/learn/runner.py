@@ -142,7 +142,8 @@ class AMPRunner:
     def _build_amp(self) -> AMP:
         a = self.cfg.amp
         clips = load_clips(self.cfg.motions or default_motion_paths())
-        self.motion = MotionDataset(clips, dt=float(self.cfg.env.control_dt), history=a.history, device=self.device)
+        dt = float(self.cfg.env.control_dt) / a.time_scale  # clip time between two reference frames
+        self.motion = MotionDataset(clips, dt=dt, history=a.history, device=self.device)
 
         def sample_reference(n: int) -> torch.Tensor:
             return self.motion.sample(n)[..., self.feature_index]
