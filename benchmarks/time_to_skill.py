@@ -73,7 +73,7 @@ def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, tria
     next_eval = eval_minutes * 60.0
     while runner.elapsed_s < minutes * 60.0:
         stats = runner.step()
-        runner._log(stats)
+        runner.log(stats)
         env_s += stats["time/env_s"]
         if runner.elapsed_s >= next_eval:
             next_eval += eval_minutes * 60.0

@@ -365,7 +365,7 @@ class AMPRunner:
         try:
             while self.iteration < self.cfg.num_iterations:
                 last = self.step()
-                self._log(last)
+                self.log(last)
                 if self.iteration % self.cfg.save_interval == 0 or self.iteration == self.cfg.num_iterations:
                     self.save()
                 pbar.update(1)
@@ -383,7 +383,8 @@ class AMPRunner:
             self.export(self.out_dir / POLICY_FILE)
         return last
 
-    def _log(self, stats: dict[str, float]) -> None:
+    def log(self, stats: dict[str, float]) -> None:
+        """Write one iteration's scalars to TensorBoard and metrics.csv (nothing without a run folder)."""
         if self.out_dir is None:
             return
         if self._writer is None:
