@@ -204,7 +204,7 @@ class AMPRunner:
                 flat = windows.reshape(steps * n, -1)
                 r_s, d = self.amp.style_reward(flat)
                 self.amp.record(flat)
-                style = r_s.reshape(steps, n).cpu()
+                style = raw_style = r_s.reshape(steps, n).cpu()
                 if cfg.style_steps > 0:
                     style = style * torch.from_numpy(episode_step < cfg.style_steps)
                     r_s = style.reshape(-1).to(self.device)
@@ -213,7 +213,7 @@ class AMPRunner:
                 out.update({"reward/style": float(style.mean()), "amp/D_policy_rollout": float(d.mean()),
                             "amp/style_weight": beta})
                 if cfg.knock_style_gate > 0:
-                    out.update(self._gate_knocks(r_s.reshape(steps, n).cpu(), steps_info))
+                    out.update(self._gate_knocks(raw_style, steps_info))  # judged on every step
             self.alg.compute_returns(self.obs)
         for t, (info, done) in enumerate(steps_info):
             self._track_episodes(info, done, style[t].numpy())
