@@ -250,7 +250,7 @@ def test_knock_style_gate_scales_the_knock_by_the_episode_style():
     force = np.array([[0.0, 0.0, 10.0], [100.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 50.0, 0.0]], np.float32)
     done = np.array([[0, 0, 1], [1, 0, 0], [0, 0, 0], [0, 1, 0]], bool)
     info = [({"reward_terms": {"force": force[t]}}, done[t]) for t in range(4)]
-    stats = runner._gate_knocks(r_s, info)
+    stats = runner._adjust_knocks(r_s, info)
     factor = lambda mean: 0.2 + 0.8 * mean  # noqa: E731
     expected = torch.zeros(4, 3)
     expected[0, 2] = 0.6 * 10.0 * (factor(1.0) - 1.0)  # env 2: knock on its first step, style 1.0
@@ -268,3 +268,20 @@ def test_reference_time_scale_plays_the_clips_slower():
     assert slow.motion.dt == pytest.approx(fast.motion.dt / 2.5)
     # 2.5x more reference frames per clip: the same swing spread over 2.5x the time
     assert len(slow.motion.frames[0]) == pytest.approx(2.5 * len(fast.motion.frames[0]), rel=0.05)
+
+
+def test_knock_style_bonus_pays_the_rest_of_the_episode_at_its_mean_style():
+    cfg = config_io.override(tiny_config(0.4, num_envs=2), ["knock_style_bonus=true", "env.episode_steps=10"])
+    runner = AMPRunner(cfg, None, progress=False)
+    runner.collect()
+    runner.alg.storage.rewards.zero_()
+    runner._style_sum.zero_()
+    runner._style_count.zero_()
+    r_s = torch.tensor([[0.2, 0.5], [0.6, 0.5]])
+    success = np.array([[False, False], [True, False]])
+    info = [({"reward_terms": {"force": np.zeros(2, np.float32)}, "success": success[t]}, success[t]) for t in range(2)]
+    runner._adjust_knocks(r_s, info, np.array([[3, 0], [4, 1]]), beta=0.4)
+    g = cfg.ppo.gamma
+    bonus = 0.4 * 0.4 * sum(g**k for k in range(1, 10 - 1 - 4 + 1))  # mean 0.4, 5 steps left after step 4
+    expected = torch.tensor([[0.0, 0.0], [bonus, 0.0], [0.0, 0.0], [0.0, 0.0]])  # 4-step storage, 2 used
+    torch.testing.assert_close(runner.alg.storage.rewards.squeeze(-1), expected, rtol=1e-5, atol=1e-6)

@@ -92,6 +92,10 @@ class TrainConfig:
     # mean style reward up to the knock), g = knock_style_gate (0 = off). The style then pays
     # at the strike, for the whole swing that led to it, instead of per step alive.
     knock_style_gate: float = 0.0
+    # At a knock, also pay what the episode's style would have earned until its time limit at
+    # the episode's mean style reward (discounted): ending the episode by knocking then costs no
+    # style reward, so a strong style term cannot make holding a wind-up pay more than striking.
+    knock_style_bonus: bool = False
     reward_dt_scale: bool = False  # multiply the mixed reward by the control period (legged_gym)
     motions: list[str] = field(default_factory=list)  # clip files or folders; [] = the built-in clip
     device: str = "cpu"  # torch device of the networks: "cpu", "cuda", "auto"

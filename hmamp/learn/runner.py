@@ -212,8 +212,8 @@ class AMPRunner:
                 self.alg.storage.rewards += (self.reward_scale * beta * r_s).reshape(steps, n, 1)
                 out.update({"reward/style": float(style.mean()), "amp/D_policy_rollout": float(d.mean()),
                             "amp/style_weight": beta})
-                if cfg.knock_style_gate > 0:
-                    out.update(self._gate_knocks(raw_style, steps_info))  # judged on every step
+                if cfg.knock_style_gate > 0 or cfg.knock_style_bonus:
+                    out.update(self._adjust_knocks(raw_style, steps_info, episode_step, beta))
             self.alg.compute_returns(self.obs)
         for t, (info, done) in enumerate(steps_info):
             self._track_episodes(info, done, style[t].numpy())
@@ -223,20 +223,29 @@ class AMPRunner:
         }
         return out
 
-    def _gate_knocks(self, r_s: torch.Tensor, steps_info: list[tuple[dict, np.ndarray]]) -> dict[str, float]:
-        """Scale each knock's force reward in storage by ``(1 - g) + g * mean style`` of its episode."""
-        g, weight = self.cfg.knock_style_gate, self.goal_weight_now()
+    def _adjust_knocks(self, r_s: torch.Tensor, steps_info: list[tuple[dict, np.ndarray]],
+                       episode_step: np.ndarray | None = None, beta: float = 0.0) -> dict[str, float]:
+        """The knock terms that depend on the episode's mean style ``m`` (every step judged):
+        ``knock_style_gate`` g scales the force reward by ``(1 - g) + g * m``;
+        ``knock_style_bonus`` adds ``beta * m * sum_{k=1..R} gamma^k`` at a success, R = steps left."""
+        cfg = self.cfg
+        g, weight, gamma = cfg.knock_style_gate, self.goal_weight_now(), cfg.ppo.gamma
         factors = []
         for t, (info, done) in enumerate(steps_info):
             self._style_sum += r_s[t]
             self._style_count += 1
+            mean = self._style_sum / self._style_count
             force = torch.as_tensor(info["reward_terms"]["force"], dtype=torch.float32)
-            factor = (1.0 - g) + g * self._style_sum / self._style_count
+            factor = (1.0 - g) + g * mean
             knocked = force > 0
             if knocked.any():
                 factors.append(factor[knocked])
-            extra = self.reward_scale * weight * force * (factor - 1.0)
-            self.alg.storage.rewards[t] += extra.reshape(-1, 1).to(self.device)
+            extra = weight * force * (factor - 1.0)
+            if cfg.knock_style_bonus and episode_step is not None:
+                left = torch.from_numpy(cfg.env.episode_steps - 1 - episode_step[t]).clamp(min=0).float()
+                success = torch.from_numpy(np.asarray(info.get("success", np.zeros(len(done), bool))))
+                extra = extra + success * beta * mean * gamma * (1.0 - gamma**left) / (1.0 - gamma)
+            self.alg.storage.rewards[t] += (self.reward_scale * extra).reshape(-1, 1).to(self.device)
             ended = torch.from_numpy(done)
             self._style_sum[ended] = 0.0
             self._style_count[ended] = 0.0
