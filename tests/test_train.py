@@ -249,8 +249,8 @@ def test_knock_style_gate_scales_the_knock_by_the_episode_style():
     r_s = torch.tensor([[0.2, 0.5, 1.0], [0.4, 0.5, 0.0], [0.9, 0.1, 0.3], [0.5, 0.5, 0.5]])
     force = np.array([[0.0, 0.0, 10.0], [100.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 50.0, 0.0]], np.float32)
     done = np.array([[0, 0, 1], [1, 0, 0], [0, 0, 0], [0, 1, 0]], bool)
-    info = [({"reward_terms": {"force": force[t]}}, done[t]) for t in range(4)]
-    stats = runner._adjust_knocks(r_s, info)
+    info = [({"reward_terms": {"force": force[t]}, "success": done[t]}, done[t]) for t in range(4)]
+    stats = runner._adjust_knocks(r_s, info, np.zeros((4, 3), np.int64), beta=0.4)  # the bonus is off
     factor = lambda mean: 0.2 + 0.8 * mean  # noqa: E731
     expected = torch.zeros(4, 3)
     expected[0, 2] = 0.6 * 10.0 * (factor(1.0) - 1.0)  # env 2: knock on its first step, style 1.0

@@ -45,6 +45,8 @@ from hmamp.learn.reference_starts import motion_start_poses
 from hmamp.motion.clip import default_motion_paths, load_clips
 from hmamp.motion.dataset import MotionDataset
 from hmamp.motion.features import FEATURE_DIM, amp_features
+from hmamp.progress import bar
+from hmamp.sim.env import HammerEnv
 
 # Which amp_features columns the discriminator sees (hmamp.motion.features layout): "all";
 # "tool": the tool axis and the head direction only ([6:9] and [11:14]), which the robot's wrist
@@ -52,8 +54,6 @@ from hmamp.motion.features import FEATURE_DIM, amp_features
 # nail ([14:17], m), so a hammer pushed straight down no longer looks like a human at rest.
 AMP_FEATURE_SETS = {"all": list(range(FEATURE_DIM)), "tool": [6, 7, 8, 11, 12, 13],
                     "swing": [6, 7, 8, 11, 12, 13, 14, 15, 16]}
-from hmamp.progress import bar
-from hmamp.sim.env import HammerEnv
 
 CONFIG_FILE = "config.yaml"
 CHECKPOINT_FILE = "checkpoint.pt"
@@ -217,14 +217,11 @@ class AMPRunner:
             self.alg.compute_returns(self.obs)
         for t, (info, done) in enumerate(steps_info):
             self._track_episodes(info, done, style[t].numpy())
-        self.last_rollout = {
-            "goal": goal, "style": style, "done": torch.from_numpy(np.stack([d for _, d in steps_info])),
-            "force": torch.from_numpy(np.stack([i["reward_terms"]["force"] for i, _ in steps_info])),
-        }
+        self.last_rollout = {"goal": goal, "style": style}
         return out
 
     def _adjust_knocks(self, r_s: torch.Tensor, steps_info: list[tuple[dict, np.ndarray]],
-                       episode_step: np.ndarray | None = None, beta: float = 0.0) -> dict[str, float]:
+                       episode_step: np.ndarray, beta: float) -> dict[str, float]:
         """The knock terms that depend on the episode's mean style ``m`` (every step judged):
         ``knock_style_gate`` g scales the force reward by ``(1 - g) + g * m``;
         ``knock_style_bonus`` adds ``beta * m * sum_{k=1..R} gamma^k`` at a success, R = steps left."""
@@ -241,9 +238,9 @@ class AMPRunner:
             if knocked.any():
                 factors.append(factor[knocked])
             extra = weight * force * (factor - 1.0)
-            if cfg.knock_style_bonus and episode_step is not None:
+            if cfg.knock_style_bonus:
                 left = torch.from_numpy(cfg.env.episode_steps - 1 - episode_step[t]).clamp(min=0).float()
-                success = torch.from_numpy(np.asarray(info.get("success", np.zeros(len(done), bool))))
+                success = torch.from_numpy(info["success"])
                 extra = extra + success * beta * mean * gamma * (1.0 - gamma**left) / (1.0 - gamma)
             self.alg.storage.rewards[t] += (self.reward_scale * extra).reshape(-1, 1).to(self.device)
             ended = torch.from_numpy(done)
