@@ -205,14 +205,16 @@ class AMPRunner:
                 r_s, d = self.amp.style_reward(flat)
                 self.amp.record(flat)
                 style = raw_style = r_s.reshape(steps, n).cpu()
-                if cfg.style_steps > 0:
+                if cfg.style_payout == "knock":  # paid at the knock by _adjust_knocks
+                    style = torch.zeros_like(raw_style)
+                elif cfg.style_steps > 0:
                     style = style * torch.from_numpy(episode_step < cfg.style_steps)
-                    r_s = style.reshape(-1).to(self.device)
+                r_s = style.reshape(-1).to(self.device)
                 beta = self.style_weight_now()
                 self.alg.storage.rewards += (self.reward_scale * beta * r_s).reshape(steps, n, 1)
-                out.update({"reward/style": float(style.mean()), "amp/D_policy_rollout": float(d.mean()),
-                            "amp/style_weight": beta})
-                if cfg.knock_style_gate > 0 or cfg.knock_style_bonus:
+                out.update({"reward/style": float(style.mean()), "amp/style_judged": float(raw_style.mean()),
+                            "amp/D_policy_rollout": float(d.mean()), "amp/style_weight": beta})
+                if cfg.knock_style_gate > 0 or cfg.knock_style_bonus or cfg.style_payout == "knock":
                     out.update(self._adjust_knocks(raw_style, steps_info, episode_step, beta))
             self.alg.compute_returns(self.obs)
         for t, (info, done) in enumerate(steps_info):
@@ -224,7 +226,9 @@ class AMPRunner:
                        episode_step: np.ndarray, beta: float) -> dict[str, float]:
         """The knock terms that depend on the episode's mean style ``m`` (every step judged):
         ``knock_style_gate`` g scales the force reward by ``(1 - g) + g * m``;
-        ``knock_style_bonus`` adds ``beta * m * sum_{k=1..R} gamma^k`` at a success, R = steps left."""
+        ``knock_style_bonus`` adds ``beta * m * sum_{k=1..R} gamma^k`` at a success, R = steps left;
+        ``style_payout = "knock"`` adds ``beta * m * sum_{k=0..L-1} gamma^k`` at a success, L = the
+        episode's step limit (the whole episode's style, paid at once)."""
         cfg = self.cfg
         g, weight, gamma = cfg.knock_style_gate, self.goal_weight_now(), cfg.ppo.gamma
         factors = []
@@ -242,6 +246,9 @@ class AMPRunner:
                 left = torch.from_numpy(cfg.env.episode_steps - 1 - episode_step[t]).clamp(min=0).float()
                 success = torch.from_numpy(info["success"])
                 extra = extra + success * beta * mean * gamma * (1.0 - gamma**left) / (1.0 - gamma)
+            if cfg.style_payout == "knock":
+                horizon = cfg.env.episode_steps
+                extra = extra + torch.from_numpy(info["success"]) * beta * mean * (1.0 - gamma**horizon) / (1.0 - gamma)
             self.alg.storage.rewards[t] += (self.reward_scale * extra).reshape(-1, 1).to(self.device)
             ended = torch.from_numpy(done)
             self._style_sum[ended] = 0.0
