@@ -242,13 +242,12 @@ class AMPRunner:
             if knocked.any():
                 factors.append(factor[knocked])
             extra = weight * force * (factor - 1.0)
+            success = torch.from_numpy(info["success"])
             if cfg.knock_style_bonus:
                 left = torch.from_numpy(cfg.env.episode_steps - 1 - episode_step[t]).clamp(min=0).float()
-                success = torch.from_numpy(info["success"])
                 extra = extra + success * beta * mean * gamma * (1.0 - gamma**left) / (1.0 - gamma)
             if cfg.style_payout == "knock":
-                horizon = cfg.env.episode_steps
-                extra = extra + torch.from_numpy(info["success"]) * beta * mean * (1.0 - gamma**horizon) / (1.0 - gamma)
+                extra = extra + success * beta * mean * (1.0 - gamma**cfg.env.episode_steps) / (1.0 - gamma)
             self.alg.storage.rewards[t] += (self.reward_scale * extra).reshape(-1, 1).to(self.device)
             ended = torch.from_numpy(done)
             self._style_sum[ended] = 0.0
