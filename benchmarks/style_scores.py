@@ -1,0 +1,84 @@
+"""How a run's discriminator scores policies (not a test): the mean style reward of their rollouts.
+
+    python benchmarks/style_scores.py RUN POLICY.pt [POLICY.pt ...] [--episodes 32]
+
+Loads the discriminator of ``RUN/checkpoint.pt`` and plays each policy from the home pose (no
+reference starts) on ``--episodes`` random nails, scoring every step's window as training does.
+Prints the mean style reward over reference windows, and per policy: knock rate, median knock
+step, mean style reward over the steps played, and the median head rise (m) above its start.
+Tells whether the style prior prefers one behaviour (a wind-up) to another (a straight push).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hmamp.learn.policy import load_policy
+from hmamp.learn.runner import CHECKPOINT_FILE, CONFIG_FILE, AMPRunner, load_config
+from hmamp.sim.env import HammerEnv
+
+
+def score_policy(runner: AMPRunner, policy_path: Path, episodes: int, seed: int) -> dict[str, float]:
+    cfg = runner.cfg
+    policy = load_policy(policy_path, obs_layout=runner.obs_layout)
+    env = HammerEnv(dataclasses.replace(cfg.env, num_envs=episodes, start_pose_fraction=0.0), seed=seed)
+    obs = env.reset(seed=seed)
+    frame = runner._features(env.keypoints(), env.targets())
+    window = frame[:, None].expand(-1, cfg.amp.history + 1, -1).clone()
+    alive = np.ones(episodes, bool)
+    knock_step = np.full(episodes, -1)
+    head0 = env.keypoints()[:, 6, 2].copy()
+    peak = head0.copy()
+    styles = []
+    for t in range(cfg.env.episode_steps):
+        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        window = torch.cat([window[:, 1:], runner._features(info["keypoints"], info["target"])[:, None]], dim=1)
+        r_s, _ = runner.amp.style_reward(window)
+        styles.append(np.where(alive, r_s.cpu().numpy(), np.nan))
+        peak = np.where(alive, np.maximum(peak, info["signals"]["head_pos"][:, 2]), peak)
+        knock_step[info["success"] & alive] = t
+        alive &= ~(terminated | truncated)
+        if not alive.any():
+            break
+    knocked = knock_step >= 0
+    return {
+        "knocks": float(knocked.mean()),
+        "median_knock_step": float(np.median(knock_step[knocked])) if knocked.any() else float("nan"),
+        "mean_style": float(np.nanmean(np.array(styles))),
+        "median_head_rise_m": float(np.median(peak - head0)),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("run", type=Path, help="a run folder with config.yaml and checkpoint.pt")
+    p.add_argument("policies", type=Path, nargs="+")
+    p.add_argument("--episodes", type=int, default=32)
+    p.add_argument("--seed", type=int, default=1)
+    args = p.parse_args(argv)
+
+    cfg = load_config(args.run / CONFIG_FILE)
+    cfg.env.start_pose_fraction = 0.0
+    runner = AMPRunner(cfg, None, progress=False)
+    if runner.amp is None:
+        print("hmamp: error: this run has no discriminator (style_weight 0)", file=sys.stderr)
+        return 2
+    runner.load(args.run / CHECKPOINT_FILE)
+    ref = runner.motion.sample(4096)[..., runner.feature_index]
+    r_ref, _ = runner.amp.style_reward(ref)
+    print(f"reference windows: mean style {float(r_ref.mean()):.3f}")
+    for path in args.policies:
+        s = score_policy(runner, path, args.episodes, args.seed)
+        print(f"{path}: knocks {s['knocks']:.2f}  median knock step {s['median_knock_step']:.1f}  "
+              f"mean style {s['mean_style']:.3f}  median head rise {s['median_head_rise_m']:.3f} m")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
