@@ -158,7 +158,8 @@ class AMPRunner:
         t = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
         return TensorDict({"policy": t}, batch_size=[t.shape[0]], device=self.device)
 
-    def _features(self, keypoints: np.ndarray, target: np.ndarray) -> torch.Tensor:
+    def features(self, keypoints: np.ndarray, target: np.ndarray) -> torch.Tensor:
+        """The discriminator's feature frame (N, F) of robot keypoints (N, 7, 3) m and nail heads (N, 3) m."""
         return torch.from_numpy(amp_features(keypoints, target)[..., self.feature_index]).to(self.device)
 
     def _reset_history(self, mask: np.ndarray) -> None:
@@ -166,7 +167,7 @@ class AMPRunner:
         if self.amp is None or not mask.any():
             return
         with torch.inference_mode():  # the history only ever lives in inference mode (rollouts)
-            frame = self._features(self.env.keypoints()[mask], self.env.targets()[mask])
+            frame = self.features(self.env.keypoints()[mask], self.env.targets()[mask])
             window = frame[:, None, :].expand(-1, self.cfg.amp.history + 1, -1)
             if self.history is None:
                 self.history = window.clone()
@@ -295,7 +296,7 @@ class AMPRunner:
             goal[t] = torch.as_tensor(r_goal, dtype=torch.float32)
             if windows is not None:
                 # the window of this transition: the previous H frames + the (pre-reset) frame reached
-                frame = self._features(info["keypoints"], info["target"])
+                frame = self.features(info["keypoints"], info["target"])
                 windows[t] = torch.cat([self.history[:, 1:], frame[:, None, :]], dim=1)
                 self.history = windows[t].clone()
                 self._reset_history(done)
