@@ -55,9 +55,10 @@ class AMPConfig:
     batch_size: int = 512  # reference and policy windows per step (each)
     replay_size: int = 100_000  # policy windows kept
     gamma_d: float = 0.25  # style reward r_s = max(0, 1 - gamma_d (D - 1)^2)
-    # Play the reference clips this many times slower (> 1). A person turns the hammer at up
-    # to ~10 rad/s, several times what the Gen3's joint speed limits allow; slowed down, the
-    # human swing becomes one the arm can perform.
+    # Play the reference clips this many times slower (> 1). A person turns the hammer at
+    # 13-17 rad/s (the five published clips), several times what the Gen3's joint speed limits
+    # allow (~4 rad/s over its pitch joints); slowed down, the human swing becomes one the arm
+    # can perform.
     time_scale: float = 1.0
 
 

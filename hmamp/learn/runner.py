@@ -240,7 +240,7 @@ class AMPRunner:
             force = torch.as_tensor(info["reward_terms"]["force"], dtype=torch.float32)
             factor = (1.0 - g) + g * mean
             knocked = force > 0
-            if knocked.any():
+            if g > 0 and knocked.any():
                 factors.append(factor[knocked])
             extra = weight * force * (factor - 1.0)
             success = torch.from_numpy(info["success"])
