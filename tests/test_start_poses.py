@@ -51,3 +51,44 @@ def test_unreachable_reference_is_refused(posed_env):
     env, *_ = posed_env
     with pytest.raises(ValueError, match="reachable"):
         reference_start_poses(env.model, np.array([[0.0, 0.0, 3.0]]), np.zeros(1), np.array([0.6]), NAIL_HEAD_Z)
+
+
+def test_start_velocities_move_the_head_and_hammer_as_the_reference_does(posed_env):
+    env, offsets, pitches, _ = posed_env
+    head_v = np.array([[0.0, 0.0, -0.3], [0.2, 0.0, -0.2], [0.1, 0.0, 0.3]])  # m/s
+    rates = np.array([-0.5, 0.0, 1.0])  # rad/s
+    table = reference_start_poses(env.model, offsets, pitches, np.array([0.6]), NAIL_HEAD_Z, head_v, rates)
+    h = 1e-3  # s: a finite difference along the table's joint velocities (features are float32)
+    for m in range(len(offsets)):
+        q, qd = table.poses[0, m], table.velocities[0, m]
+        (k0, t0), (k1, t1) = (_head_and_axis(env, q + s * qd) for s in (0.0, h))
+        np.testing.assert_allclose((k1 - k0) / h, head_v[m], atol=5e-3)
+        np.testing.assert_allclose((tool_pitch(t1) - tool_pitch(t0)) / h, rates[m], atol=5e-3)
+
+
+def _head_and_axis(env, q):
+    env.backend.set_state(np.arange(env.num_envs), np.tile(np.append(q, 0.0), (env.num_envs, 1)),
+                          np.zeros((env.num_envs, env.backend.nv)), np.tile(q, (env.num_envs, 1)))
+    env.backend.forward(np.arange(env.num_envs))
+    f = amp_features(env.keypoints(), np.array([[0.6, 0.0, NAIL_HEAD_Z]] * env.num_envs))
+    return f[0, 14:17], f[0, 6:9]
+
+
+def test_moving_starts_respect_the_speed_limits(posed_env):
+    env, offsets, pitches, _ = posed_env
+    head_v = np.array([[0.0, 0.0, -5.0], [0.0, 0.0, -0.05], [0.0, 0.0, 5.0]])  # the first and last too fast
+    table = reference_start_poses(env.model, offsets, pitches, np.array([0.5, 0.6, 0.7]), NAIL_HEAD_Z, head_v)
+    moving = HammerEnv(EnvConfig(num_envs=4, threads=1, randomize=False, obs_noise=False, start_pose_fraction=1.0,
+                                 start_pose_velocity=True))
+    moving.set_start_poses(table)
+    limit = moving._vmax
+    for seed in range(4):
+        moving.reset(seed=seed, nail_xy=NAILS)
+        qd = moving.backend.qvel[:, :7]
+        assert (np.abs(qd) <= limit + 1e-9).all() and (np.abs(qd).max(axis=1) > 0).all()
+        sampled = np.argmin(np.abs(amp_features(moving.keypoints(), moving.targets())[:, 16:17] - offsets[None, :, 2]), axis=1)
+        for i, m in enumerate(sampled):  # a direction kept: scaled down as a whole, never clipped per joint
+            v = table.velocities[np.argmin(np.abs(table.radii - np.hypot(*NAILS[i]))), m]
+            np.testing.assert_allclose(qd[i] / np.abs(qd[i]).max(), v / np.abs(v).max(), atol=1e-6)
+    posed_env[0].reset(nail_xy=NAILS)
+    np.testing.assert_allclose(posed_env[0].backend.qvel[:, :7], 0.0)  # start_pose_velocity off: at rest

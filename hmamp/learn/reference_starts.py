@@ -14,13 +14,22 @@ FRAME_STRIDE = 2  # every other 50 Hz frame: neighbours differ by millimetres
 NUM_RADII = 6  # nail distances in the table
 
 
-def motion_start_poses(model, env_cfg: EnvConfig, motions: list[str]) -> StartPoses:
+def motion_start_poses(model, env_cfg: EnvConfig, motions: list[str], time_scale: float = 1.0) -> StartPoses:
     """The arm's poses for the clips' frames (head >= ``MIN_HEAD_HEIGHT`` above the strike point,
-    at the control rate), for nails across ``env_cfg``'s nail region."""
-    frames = np.concatenate([clip_features(c, env_cfg.control_dt) for c in load_clips(motions or default_motion_paths())])
-    frames = frames[frames[:, 16] >= MIN_HEAD_HEIGHT][::FRAME_STRIDE]
+    at the control rate), for nails across ``env_cfg``'s nail region, with the joint velocities of
+    the clips played ``time_scale`` times slower (``AMPConfig.time_scale``)."""
+    dt = env_cfg.control_dt
+    frames, head_velocity, pitch_rate = [], [], []
+    for clip in load_clips(motions or default_motion_paths()):
+        f = clip_features(clip, dt)
+        frames.append(f)
+        head_velocity.append(np.gradient(f[:, 14:17], dt, axis=0) / time_scale)
+        pitch_rate.append(np.gradient(np.unwrap(tool_pitch(f[:, 6:9])), dt) / time_scale)
+    frames, head_velocity, pitch_rate = (np.concatenate(x) for x in (frames, head_velocity, pitch_rate))
+    keep = np.flatnonzero(frames[:, 16] >= MIN_HEAD_HEIGHT)[::FRAME_STRIDE]
     x_lo, x_hi = env_cfg.nail_x
     y_far = max(abs(env_cfg.nail_y[0]), abs(env_cfg.nail_y[1]))
     y_near = 0.0 if env_cfg.nail_y[0] <= 0.0 <= env_cfg.nail_y[1] else min(abs(env_cfg.nail_y[0]), abs(env_cfg.nail_y[1]))
     radii = np.linspace(np.hypot(x_lo, y_near), np.hypot(x_hi, y_far), NUM_RADII)
-    return reference_start_poses(model, frames[:, 14:17], tool_pitch(frames[:, 6:9]), radii, NAIL_HEAD_Z)
+    return reference_start_poses(model, frames[keep, 14:17], tool_pitch(frames[keep, 6:9]), radii, NAIL_HEAD_Z,
+                                 head_velocity[keep], pitch_rate[keep])

@@ -100,7 +100,7 @@ class AMPRunner:
         env_cfg = dataclasses.replace(cfg.env, reward_gamma=cfg.ppo.gamma)
         self.env = HammerEnv(env_cfg, seed=cfg.seed)
         if cfg.env.start_pose_fraction > 0:  # reference state initialisation from the clips
-            self.env.set_start_poses(motion_start_poses(self.env.model, cfg.env, cfg.motions))
+            self.env.set_start_poses(motion_start_poses(self.env.model, cfg.env, cfg.motions, cfg.amp.time_scale))
         self.obs_layout = tuple((str(n), int(s)) for n, s in self.env.obs_layout)
         self.num_envs = self.env.num_envs
         self.reward_scale = float(cfg.env.control_dt) if cfg.reward_dt_scale else 1.0

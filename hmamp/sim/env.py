@@ -102,6 +102,9 @@ class EnvConfig:
     # Reference state initialisation: this fraction of episodes starts at rest in a pose of the
     # table given to HammerEnv.set_start_poses (the trainer makes it from the motion clips).
     start_pose_fraction: float = 0.0
+    # ... and moving: the table's joint velocities too (the reference's, scaled down as a whole to
+    # the speed limits), so these episodes start in mid-swing, e.g. on the way down to the nail.
+    start_pose_velocity: bool = False
     w_distance: float = 1.0
     force_scale: float = 100.0  # N, F_d
     w_torque: float = 0.0  # penalty per (N*m)^2, summed over joints
@@ -208,6 +211,7 @@ class HammerEnv:
         self.backend.set_actuator_params(ids, self._pd_ids, kp, bias)
         self.backend.set_geom_friction(ids, self._friction_geoms, friction)
         home = np.tile(self._home, (k, 1))
+        qd = np.zeros((k, 7))
         if cfg.start_near_nail > 0:
             near = self.rng.random(k) < cfg.start_near_nail
             if near.any():
@@ -215,14 +219,25 @@ class HammerEnv:
         if cfg.start_pose_fraction > 0 and self.start_poses is not None:
             ref = self.rng.random(k) < cfg.start_pose_fraction
             if ref.any():
-                home[ref] = self.start_poses.sample(nail_xy[ref], self.rng)
-        self.backend.set_state(ids, np.column_stack([home, np.zeros(k)]), np.zeros((k, self.backend.nv)), home)
+                home[ref], v = self.start_poses.sample(nail_xy[ref], self.rng)
+                if cfg.start_pose_velocity:
+                    qd[ref] = self._within_speed_limits(v)
+        qvel = np.zeros((k, self.backend.nv))
+        qvel[:, :7] = qd
+        self.backend.set_state(ids, np.column_stack([home, np.zeros(k)]), qvel, home)
         self.backend.forward(ids)
         self._q_ref[ids] = home
-        self._v_ref[ids] = 0.0
+        self._v_ref[ids] = qd
         self._prev_action[ids] = 0.0
         self._step[ids] = 0
         self._return[ids] = 0.0
+
+    def _within_speed_limits(self, qd: np.ndarray) -> np.ndarray:
+        """Joint velocities ``qd (k, 7)`` rad/s scaled down, each row as a whole, to the speed limits."""
+        if not self.cfg.speed_limits:
+            return qd
+        over = (np.abs(qd) / self._vmax).max(axis=1, keepdims=True)
+        return qd / np.maximum(over, 1.0)
 
     def set_start_poses(self, start_poses) -> None:
         """Use ``start_poses`` (:class:`hmamp.sim.start_poses.StartPoses`) for the fraction

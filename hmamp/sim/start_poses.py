@@ -5,7 +5,9 @@ where the reference puts it relative to the point struck, with the hammer pitche
 reference's tool axis. Nails anywhere on the table are served by turning joint 1 (a vertical
 axis through the base origin) toward the nail, so the table needs only the nail's distance.
 Training episodes can start from these poses (``EnvConfig.start_pose_fraction``): the learner
-then meets the raised, wound-up states of a human swing from the first iteration.
+then meets the raised, wound-up states of a human swing from the first iteration. With the
+reference's head velocities given, the table also holds the joint velocities that move the hammer
+as the reference does there (``EnvConfig.start_pose_velocity``): starts in mid-swing.
 """
 
 from __future__ import annotations
@@ -25,20 +27,26 @@ MAX_POSITION_ERROR = 0.02  # m: reference frames the arm cannot reach closer tha
 class StartPoses:
     """``poses (R, M, 7)`` rad for nails at ``radii (R,)`` m from the base on +x, and the
     reference frames they come from (``frames (M,)``, indices into the offsets given).
+    ``velocities (R, M, 7)`` rad/s: the joint velocities of the reference there (zeros when
+    none were given; a turn of joint 1 toward the nail leaves them unchanged).
     ``yaw_sign``: +1 if joint 1 turns the arm counter-clockwise seen from above, else -1."""
 
     radii: np.ndarray
     poses: np.ndarray
     frames: np.ndarray
     yaw_sign: float
+    velocities: np.ndarray | None = None
 
-    def sample(self, nail_xy: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """One random reference pose (k, 7) per nail ``nail_xy (k, 2)``, turned toward it."""
+    def sample(self, nail_xy: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """One random reference pose (k, 7) rad per nail ``nail_xy (k, 2)``, turned toward it,
+        and its joint velocities (k, 7) rad/s."""
         r = np.hypot(nail_xy[:, 0], nail_xy[:, 1])
         ri = np.argmin(np.abs(self.radii[None, :] - r[:, None]), axis=1)
-        q = self.poses[ri, rng.integers(0, self.poses.shape[1], len(nail_xy))].copy()
+        mi = rng.integers(0, self.poses.shape[1], len(nail_xy))
+        q = self.poses[ri, mi].copy()
         q[:, 0] += self.yaw_sign * np.arctan2(nail_xy[:, 1], nail_xy[:, 0])
-        return q
+        qd = np.zeros_like(q) if self.velocities is None else self.velocities[ri, mi].copy()
+        return q, qd
 
 
 def tool_pitch(tool_axis: np.ndarray) -> np.ndarray:
@@ -47,10 +55,29 @@ def tool_pitch(tool_axis: np.ndarray) -> np.ndarray:
     return np.arctan2(tool_axis[..., 2], tool_axis[..., 0])
 
 
+def joint_velocity(model: mujoco.MjModel, data: mujoco.MjData, q: np.ndarray, head_velocity: np.ndarray,
+                   pitch_rate: float) -> np.ndarray:
+    """Joint velocities (7,) rad/s that move the head at ``head_velocity (3,)`` m/s and pitch the
+    hammer at ``pitch_rate`` rad/s (:func:`tool_pitch`, strike plane = the world x-z plane), at
+    joint angles ``q`` (least squares over the 6-D head twist; the 7th degree of freedom rests)."""
+    sid = model.site("head").id
+    data.qpos[:7] = q
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    jp, jr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    mujoco.mj_jacSite(model, data, jp, jr, sid)
+    jac = np.vstack([jp[:, :7], jr[:, :7]])
+    twist = np.concatenate([head_velocity, [0.0, -pitch_rate, 0.0]])  # pitching up turns about -y
+    return jac.T @ np.linalg.solve(jac @ jac.T + 1e-6 * np.eye(6), twist)
+
+
 def reference_start_poses(model: mujoco.MjModel, head_offsets: np.ndarray, pitches: np.ndarray,
-                          radii: np.ndarray, nail_head_z: float) -> StartPoses:
+                          radii: np.ndarray, nail_head_z: float, head_velocities: np.ndarray | None = None,
+                          pitch_rates: np.ndarray | None = None) -> StartPoses:
     """Solve the table. ``head_offsets (M, 3)`` m, head minus target in the strike-plane frame;
     ``pitches (M,)`` rad (:func:`tool_pitch`); nails at ``radii`` m on +x, heads at ``nail_head_z``.
+    ``head_velocities (M, 3)`` m/s and ``pitch_rates (M,)`` rad/s, if given, fill the table's
+    joint velocities (:func:`joint_velocity`).
 
     Frames that some radius cannot reach within ``MAX_POSITION_ERROR`` are dropped for all radii.
     Raises ``ValueError`` when none is left.
@@ -81,4 +108,9 @@ def reference_start_poses(model: mujoco.MjModel, head_offsets: np.ndarray, pitch
         raise ValueError("no reference frame is reachable by the arm")
     keep = np.flatnonzero(ok)
     yaw_sign = float(np.sign(data.xaxis[model.jnt("joint_1").id][2]))  # the world z of joint 1's axis
-    return StartPoses(radii, poses[:, keep], keep, yaw_sign)
+    velocities = None
+    if head_velocities is not None:
+        rates = np.zeros(len(head_offsets)) if pitch_rates is None else np.asarray(pitch_rates, np.float64)
+        velocities = np.array([[joint_velocity(model, data, poses[i, m], head_velocities[m], rates[m]) for m in keep]
+                               for i in range(len(radii))]).reshape(len(radii), len(keep), 7)
+    return StartPoses(radii, poses[:, keep], keep, yaw_sign, velocities)
