@@ -24,6 +24,9 @@ class PPOConfig:
     init_std: float = 0.5  # initial action std (the env scales actions by 0.5 rad)
     min_std: float = 0.05  # the std floor: the learnable std is clamped to [min_std, max_std]
     max_std: float = 2.0
+    # AR(1) coefficient of the exploration noise from one control step to the next (0 = white,
+    # rsl-rl's Gaussian); see hmamp.learn.exploration.
+    noise_correlation: float = 0.0
     num_learning_epochs: int = 4
     num_mini_batches: int = 2
     clip_param: float = 0.2
@@ -199,6 +202,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (len(cfg.ppo.critic_hidden_dims) >= 1, "ppo.critic_hidden_dims", "needs at least one layer"),
         (0 < cfg.ppo.min_std <= cfg.ppo.max_std, "ppo.min_std", "needs 0 < min_std <= max_std"),
         (cfg.ppo.init_std > 0, "ppo.init_std", "must be > 0"),
+        (0.0 <= cfg.ppo.noise_correlation < 1.0, "ppo.noise_correlation", "must be in [0, 1)"),
         (cfg.ppo.num_mini_batches >= 1, "ppo.num_mini_batches", "must be >= 1"),
         (cfg.ppo.num_mini_batches <= cfg.env.num_envs * cfg.num_steps_per_env, "ppo.num_mini_batches",
          "more minibatches than samples per iteration"),

@@ -30,7 +30,6 @@ import numpy as np
 import torch
 from rsl_rl.algorithms import PPO
 from rsl_rl.models import MLPModel
-from rsl_rl.modules import GaussianDistribution
 from rsl_rl.storage import RolloutStorage
 from tensordict import TensorDict
 
@@ -40,6 +39,7 @@ from hmamp.fileio import ensure_writable_dir, write_text
 from hmamp.learn.amp import AMP
 from hmamp.learn.checkpoint import layout_list, load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from hmamp.learn.config import TrainConfig, validate
+from hmamp.learn.exploration import CorrelatedGaussianDistribution
 from hmamp.learn.policy import export_policy
 from hmamp.learn.reference_starts import motion_start_poses
 from hmamp.motion.clip import default_motion_paths, load_clips
@@ -107,7 +107,8 @@ class AMPRunner:
         obs = self._obs(self.env.reset())
 
         p = cfg.ppo
-        dist = {"class_name": GaussianDistribution, "init_std": p.init_std, "std_range": (p.min_std, p.max_std)}
+        dist = {"class_name": CorrelatedGaussianDistribution, "init_std": p.init_std, "std_range": (p.min_std, p.max_std),
+                "correlation": p.noise_correlation}
         actor = MLPModel(obs, OBS_GROUPS, "actor", self.env.action_dim, p.actor_hidden_dims, p.activation,
                          p.obs_normalization, distribution_cfg=dist)
         critic = MLPModel(obs, OBS_GROUPS, "critic", 1, p.critic_hidden_dims, p.activation, p.obs_normalization)
