@@ -59,7 +59,8 @@ def joint_velocity(model: mujoco.MjModel, data: mujoco.MjData, q: np.ndarray, he
                    pitch_rate: float) -> np.ndarray:
     """Joint velocities (7,) rad/s that move the head at ``head_velocity (3,)`` m/s and pitch the
     hammer at ``pitch_rate`` rad/s (:func:`tool_pitch`, strike plane = the world x-z plane), at
-    joint angles ``q`` (least squares over the 6-D head twist; the 7th degree of freedom rests)."""
+    joint angles ``q``: the minimum-norm (damped least squares) solution for the head's 6-D twist,
+    with no roll or yaw rate of the hammer."""
     sid = model.site("head").id
     data.qpos[:7] = q
     mujoco.mj_kinematics(model, data)
