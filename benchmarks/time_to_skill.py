@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--minutes", type=float, default=10.0, help="training budget per run, minutes")
     p.add_argument("--eval-minutes", type=float, default=2.0, help="training minutes between evaluations")
     p.add_argument("--trials", type=int, default=100)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the evaluation placements (training: --set seed=N)")
     p.add_argument("--baseline-frechet", type=float, help="RL-noAMP mean Frechet (m); skips training the baseline")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config overrides (both runs)")
     p.add_argument("--out", default="runs/time_to_skill")
