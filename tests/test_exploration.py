@@ -31,3 +31,15 @@ def test_each_step_is_the_policy_gaussian_and_successive_steps_correlate_by_rho(
 def test_correlation_outside_the_unit_interval_is_refused():
     with pytest.raises(ValueError, match="correlation"):
         CorrelatedGaussianDistribution(2, correlation=1.0)
+
+
+def test_no_correlation_is_rsl_rls_gaussian_draw_for_draw():
+    from rsl_rl.modules import GaussianDistribution
+
+    mean = torch.randn(8, 3)
+    draws = []
+    for dist in (CorrelatedGaussianDistribution(3, correlation=0.0, init_std=0.7), GaussianDistribution(3, init_std=0.7)):
+        torch.manual_seed(3)
+        dist.update(mean)
+        draws.append(torch.stack([dist.sample() for _ in range(5)]))
+    torch.testing.assert_close(draws[0], draws[1], rtol=0, atol=0)

@@ -30,10 +30,12 @@ class CorrelatedGaussianDistribution(GaussianDistribution):
 
     @torch.no_grad()  # as torch's Normal.sample: actions carry no graph
     def sample(self) -> torch.Tensor:
+        rho = self.correlation
+        if rho == 0.0:
+            return super().sample()  # exactly rsl-rl's draw (and random stream)
         mean, std = self._distribution.mean, self._distribution.stddev
         white = torch.randn_like(mean)
-        rho = self.correlation
-        if rho > 0.0 and self._noise is not None and self._noise.shape == white.shape:
+        if self._noise is not None and self._noise.shape == white.shape:
             self._noise = rho * self._noise + math.sqrt(1.0 - rho * rho) * white
         else:  # the first draw (or a batch of another size) starts from the stationary N(0, 1)
             self._noise = white
