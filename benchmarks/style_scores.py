@@ -17,10 +17,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from hmamp.learn.policy import load_policy
-from hmamp.learn.runner import CHECKPOINT_FILE, CONFIG_FILE, AMPRunner, load_config
+from hmamp.learn.runner import CHECKPOINT_FILE, CONFIG_FILE, AMPRunner, advance_windows, fresh_windows, load_config
 from hmamp.sim.env import HammerEnv
 
 
@@ -30,7 +29,7 @@ def score_policy(runner: AMPRunner, policy_path: Path, episodes: int, seed: int)
     env = HammerEnv(dataclasses.replace(cfg.env, num_envs=episodes, start_pose_fraction=0.0), seed=seed)
     obs = env.reset(seed=seed)
     frame = runner.features(env.keypoints(), env.targets())
-    window = frame[:, None].expand(-1, cfg.amp.history + 1, -1).clone()
+    window = fresh_windows(frame, cfg.amp.history)
     alive = np.ones(episodes, bool)
     knock_step = np.full(episodes, -1)
     head0 = env.keypoints()[:, 6, 2].copy()
@@ -38,7 +37,7 @@ def score_policy(runner: AMPRunner, policy_path: Path, episodes: int, seed: int)
     styles = []
     for t in range(cfg.env.episode_steps):
         obs, _, terminated, truncated, info = env.step(policy.act(obs))
-        window = torch.cat([window[:, 1:], runner.features(info["keypoints"], info["target"])[:, None]], dim=1)
+        window = advance_windows(window, runner.features(info["keypoints"], info["target"]))
         r_s, _ = runner.amp.style_reward(window)
         styles.append(np.where(alive, r_s.cpu().numpy(), np.nan))
         peak = np.where(alive, np.maximum(peak, info["signals"]["head_pos"][:, 2]), peak)

@@ -62,6 +62,16 @@ METRICS_FILE = "metrics.csv"
 OBS_GROUPS = {"actor": ["policy"], "critic": ["policy"]}
 
 
+def fresh_windows(frame: torch.Tensor, history: int) -> torch.Tensor:
+    """Discriminator windows (N, H + 1, F) of episodes that start at ``frame`` (N, F): it, repeated."""
+    return frame[:, None, :].expand(-1, history + 1, -1)
+
+
+def advance_windows(windows: torch.Tensor, frame: torch.Tensor) -> torch.Tensor:
+    """The windows (N, H + 1, F) one step on: the oldest frame dropped, ``frame`` (N, F) appended."""
+    return torch.cat([windows[:, 1:], frame[:, None, :]], dim=1)
+
+
 def mix_rewards(
     r_goal: torch.Tensor, r_style: torch.Tensor, goal_weight: float, style_weight: float, scale: float = 1.0
 ) -> torch.Tensor:
@@ -107,8 +117,8 @@ class AMPRunner:
         obs = self._obs(self.env.reset())
 
         p = cfg.ppo
-        dist = {"class_name": CorrelatedGaussianDistribution, "init_std": p.init_std, "std_range": (p.min_std, p.max_std),
-                "correlation": p.noise_correlation}
+        dist = {"class_name": CorrelatedGaussianDistribution, "init_std": p.init_std,
+                "std_range": (p.min_std, p.max_std), "correlation": p.noise_correlation}
         actor = MLPModel(obs, OBS_GROUPS, "actor", self.env.action_dim, p.actor_hidden_dims, p.activation,
                          p.obs_normalization, distribution_cfg=dist)
         critic = MLPModel(obs, OBS_GROUPS, "critic", 1, p.critic_hidden_dims, p.activation, p.obs_normalization)
@@ -169,7 +179,7 @@ class AMPRunner:
             return
         with torch.inference_mode():  # the history only ever lives in inference mode (rollouts)
             frame = self.features(self.env.keypoints()[mask], self.env.targets()[mask])
-            window = frame[:, None, :].expand(-1, self.cfg.amp.history + 1, -1)
+            window = fresh_windows(frame, self.cfg.amp.history)
             if self.history is None:
                 self.history = window.clone()
             else:
@@ -298,7 +308,7 @@ class AMPRunner:
             if windows is not None:
                 # the window of this transition: the previous H frames + the (pre-reset) frame reached
                 frame = self.features(info["keypoints"], info["target"])
-                windows[t] = torch.cat([self.history[:, 1:], frame[:, None, :]], dim=1)
+                windows[t] = advance_windows(self.history, frame)
                 self.history = windows[t].clone()
                 self._reset_history(done)
             # the goal part now; collect() adds the style part once the whole rollout is scored
