@@ -152,3 +152,28 @@ def test_exported_policy_acts_and_checks_layout(tmp_path):
         load_policy(tmp_path / "policy.pt", obs_layout=(("joint_pos", 7), ("nail_pos", 2)))
     with pytest.raises(UserError):
         policy.act(np.zeros((2, 9), np.float32))
+
+
+def test_replay_buffer_keeps_padding_with_windows():
+    buf = PolicyReplayBuffer(4, 2)
+    buf.insert(torch.arange(6.0).reshape(3, 2), torch.tensor([3, 2, 1]))
+    buf.insert(torch.arange(6.0, 10.0).reshape(2, 2))  # no pad given: 0
+    x, pad = buf.sample(200, return_pad=True)
+    expected = {6.0: 0, 2.0: 2, 4.0: 1, 8.0: 0}  # window 0 (pad 3) was overwritten
+    assert {float(a): int(b) for a, b in zip(x[:, 0], pad)} == expected
+
+
+def test_pad_reference_pads_the_reference_batch_as_the_policy_batch():
+    seen = []
+
+    def reference(n, pad=None):
+        seen.append(pad)
+        return toy_reference(n)
+
+    amp = AMP(3, 4, reference, hidden_dims=(16, 8), num_updates=1, batch_size=64, replay_size=100, pad_reference=True)
+    amp.record(torch.randn(100, 3, 4), torch.full((100,), 2))
+    amp.update()
+    assert seen[-1] is not None and torch.equal(seen[-1], torch.full((64,), 2))
+    plain = AMP(3, 4, toy_reference, hidden_dims=(16, 8), num_updates=1, batch_size=64, replay_size=100)
+    plain.record(torch.randn(100, 3, 4))
+    plain.update()  # a one-argument reference sampler still works without pad_reference

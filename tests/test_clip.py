@@ -256,3 +256,27 @@ def test_cli_synth_writes_a_loadable_clip(tmp_path):
     assert main(["motion", "synth", "--out", str(out)]) == 0
     clip = load_clip(out)
     assert clip.name == "SYNTHETIC_HAMMERING_1" and math.isclose(clip.duration, 42 * 0.017)
+
+
+def test_from_upswing_height_starts_where_the_head_first_reaches_it():
+    clip = synthetic_clip()
+    z = clip.keypoints[:, 7, 2] - clip.keypoints[clip.strike_frame(), 7, 2]
+    top = int(np.argmax(z))
+    assert clip.from_upswing_height(0.0) is clip
+    for h in (0.1, 0.3):
+        cut = clip.from_upswing_height(h)
+        start = clip.num_frames - cut.num_frames
+        assert np.array_equal(cut.keypoints, clip.keypoints[start:])  # the same clip from frame `start`
+        assert z[start] >= h and (z[:start] < h).all() and start <= top
+        assert cut.strike_frame() == clip.strike_frame() - start  # same strike, same "nail"
+    assert clip.num_frames - clip.from_upswing_height(10.0).num_frames == top  # never that high: the top
+
+
+@needs_published
+def test_reference_clips_cut_the_published_clips_at_the_arm_start_height():
+    from hmamp.motion.clip import reference_clips
+
+    for full, cut in zip(load_clips([PUBLISHED]), reference_clips([PUBLISHED], 0.275)):
+        rise = cut.keypoints[:, 7, 2] - cut.keypoints[cut.strike_frame(), 7, 2]
+        assert rise[0] >= 0.275 and cut.num_frames < full.num_frames
+        assert cut.strike_frame() == cut.num_frames - 1  # these clips end on the strike

@@ -11,7 +11,7 @@ import torch
 
 from hmamp.errors import UserError
 from hmamp.motion.clip import Clip, load_clips
-from hmamp.motion.dataset import MotionDataset, clip_features, resample_positions
+from hmamp.motion.dataset import MotionDataset, clip_features, pad_windows, resample_positions
 from hmamp.motion.features import FEATURE_DIM, amp_features
 from hmamp.motion.synthetic import synthetic_clip
 
@@ -115,3 +115,17 @@ def test_published_clips_dataset():
     batch = ds.sample(1000)
     assert torch.isfinite(batch).all()
     np.testing.assert_allclose(ds.frames[0], clip_features(load_clips([PUBLISHED])[0], 0.02))
+
+
+def test_pad_windows_repeats_the_first_kept_frame():
+    w = torch.arange(2 * 4 * 3, dtype=torch.float32).reshape(2, 4, 3)
+    out = pad_windows(w, torch.tensor([0, 2]))
+    assert torch.equal(out[0], w[0])  # pad 0: unchanged
+    assert torch.equal(out[1, :3], w[1, 2:3].expand(3, 3)) and torch.equal(out[1, 3], w[1, 3])
+    ds = MotionDataset([synthetic_clip()], dt=0.02, history=5)
+    pad = torch.tensor([0, 1, 4, 5])
+    batch = ds.sample(4, torch.Generator().manual_seed(0), pad=pad)
+    for x, k in zip(batch, pad.tolist()):
+        assert torch.equal(x[: k + 1], x[k : k + 1].expand(k + 1, -1))
+        if k < 5:
+            assert not torch.equal(x[k], x[k + 1])  # the frames after the padding are the clip's

@@ -304,3 +304,19 @@ def test_style_payout_knock_pays_the_whole_episode_style_at_the_knock_only():
     payout = 0.4 * 0.4 * sum(g**k for k in range(10))  # mean 0.4 over a whole 10-step episode
     expected = torch.tensor([[0.0, 0.0], [payout, 0.0], [0.0, 0.0], [0.0, 0.0]])
     torch.testing.assert_close(runner.alg.storage.rewards.squeeze(-1), expected, rtol=1e-5, atol=1e-6)
+
+
+def test_recorded_windows_carry_their_episode_start_padding():
+    """The padding count stored with each policy window is exactly its repeated first frame."""
+    cfg = config_io.override(tiny_config(num_envs=4), ["amp.history=8", "env.episode_steps=20", "num_steps_per_env=24"])
+    runner = AMPRunner(cfg, None, progress=False)
+    runner.collect()
+    buf, w = runner.amp.replay, cfg.amp.history + 1
+    windows = buf.data[: buf.size].reshape(buf.size, w, -1)
+    pad = buf.pad[: buf.size]
+    assert set(pad.tolist()) == set(range(w - 1))  # two episodes: every padding from H - 1 to 0
+    for k in range(1, w - 1):
+        x = windows[pad == k]
+        assert (x[:, : k + 1] == x[:, k : k + 1]).all()  # the first k + 1 frames: the episode's first
+        assert (x[:, k + 1] != x[:, k]).any(-1).all()  # then the arm has moved
+    assert (windows[pad == 0][:, 0] != windows[pad == 0][:, 1]).any(-1).all()

@@ -120,34 +120,34 @@ class PolicyReplayBuffer:
         if capacity < 1:
             raise ValueError("replay buffer capacity must be >= 1")
         self.data = torch.zeros(capacity, dim, device=device)
+        self.pad = torch.zeros(capacity, dtype=torch.int64, device=device)  # padded leading frames
         self.capacity = capacity
         self.size = 0
         self.cursor = 0
 
-    def insert(self, x: torch.Tensor) -> None:
-        """Append windows ``x`` (n, dim); the oldest are overwritten once full."""
+    def insert(self, x: torch.Tensor, pad: torch.Tensor | None = None) -> None:
+        """Append windows ``x`` (n, dim), with their padded leading frames ``pad`` (n,) (default 0);
+        the oldest are overwritten once full."""
         x = x.reshape(-1, self.data.shape[1])
         n = x.shape[0]
+        pad = torch.zeros(n, dtype=torch.int64, device=x.device) if pad is None else pad.reshape(-1).long()
         if n >= self.capacity:
             self.data.copy_(x[-self.capacity :])
+            self.pad.copy_(pad[-self.capacity :])
             self.cursor, self.size = 0, self.capacity
             return
-        end = self.cursor + n
-        if end <= self.capacity:
-            self.data[self.cursor : end] = x
-        else:
-            first = self.capacity - self.cursor
-            self.data[self.cursor :] = x[:first]
-            self.data[: n - first] = x[first:]
-        self.cursor = end % self.capacity
+        idx = (self.cursor + torch.arange(n, device=self.data.device)) % self.capacity
+        self.data[idx] = x.to(self.data.device)
+        self.pad[idx] = pad.to(self.data.device)
+        self.cursor = (self.cursor + n) % self.capacity
         self.size = min(self.size + n, self.capacity)
 
-    def sample(self, n: int) -> torch.Tensor:
-        """``n`` windows drawn uniformly (with replacement) from what is stored."""
+    def sample(self, n: int, return_pad: bool = False):
+        """``n`` windows drawn uniformly (with replacement) from what is stored (and their ``pad``)."""
         if self.size == 0:
             raise RuntimeError("replay buffer is empty")
         idx = torch.randint(0, self.size, (n,), device=self.data.device)
-        return self.data[idx]
+        return (self.data[idx], self.pad[idx]) if return_pad else self.data[idx]
 
 
 class AMP:
@@ -157,7 +157,7 @@ class AMP:
         window_frames: ``H + 1``, frames per window.
         feature_dim: features per frame (``FEATURE_DIM``).
         sample_reference: callable ``n -> (n, H + 1, feature_dim)`` tensor of reference windows
-            (``MotionDataset.sample``).
+            (``MotionDataset.sample``); ``(n, pad) ->`` the same, padded, with ``pad_reference``.
         hidden_dims, activation, normalize: see :class:`Discriminator`.
         learning_rate: Adam learning rate.
         weight_decay_trunk, weight_decay_head: L2 weight decay of the trunk / output layer.
@@ -166,13 +166,18 @@ class AMP:
         batch_size: reference and policy windows per gradient step (each).
         replay_size: policy windows kept in the replay buffer.
         gamma_d: the style reward's ``gamma_d``.
+        pad_reference: pad each reference batch's windows as the policy batch's are padded
+            (``sample_reference(n, pad)``): an episode's first ``H`` windows repeat its first
+            frame, and without the same on the reference side that padding alone marks them as
+            the policy's, so the style reward of an episode's first ``H`` steps is low whatever
+            the arm does.
     """
 
     def __init__(
         self,
         window_frames: int,
         feature_dim: int,
-        sample_reference: Callable[[int], torch.Tensor],
+        sample_reference: Callable[..., torch.Tensor],
         hidden_dims: tuple[int, ...] | list[int] = (1024, 512),
         activation: str = "elu",
         normalize: bool = True,
@@ -185,6 +190,7 @@ class AMP:
         replay_size: int = 100_000,
         gamma_d: float = 0.25,
         device: str = "cpu",
+        pad_reference: bool = False,
     ) -> None:
         self.input_dim = window_frames * feature_dim
         self.sample_reference = sample_reference
@@ -198,6 +204,7 @@ class AMP:
         self.batch_size = batch_size
         self.gamma_d = gamma_d
         self.device = device
+        self.pad_reference = pad_reference
 
     @torch.no_grad()
     def style_reward(self, windows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -205,9 +212,10 @@ class AMP:
         d = self.disc(windows.reshape(windows.shape[0], -1).to(self.device))
         return style_reward(d, self.gamma_d), d
 
-    def record(self, windows: torch.Tensor) -> None:
-        """Store policy windows for later discriminator updates."""
-        self.replay.insert(windows.reshape(windows.shape[0], -1).to(self.device))
+    def record(self, windows: torch.Tensor, pad: torch.Tensor | None = None) -> None:
+        """Store policy windows for later discriminator updates, with how many of their leading
+        frames are an episode start's padding (``pad`` (N,), default none)."""
+        self.replay.insert(windows.reshape(windows.shape[0], -1).to(self.device), pad)
 
     def update(self) -> dict[str, float]:
         """``num_updates`` gradient steps on reference vs replayed policy windows; mean loss terms."""
@@ -216,8 +224,9 @@ class AMP:
             return {}
         self.disc.train()
         for _ in range(self.num_updates):
-            ref = self.sample_reference(self.batch_size).reshape(self.batch_size, -1).to(self.device, torch.float32)
-            pol = self.replay.sample(self.batch_size)
+            pol, pad = self.replay.sample(self.batch_size, return_pad=True)
+            ref = self.sample_reference(self.batch_size, pad) if self.pad_reference else self.sample_reference(self.batch_size)
+            ref = ref.reshape(self.batch_size, -1).to(self.device, torch.float32)
             terms = disc_loss(self.disc, ref, pol, self.grad_penalty)
             self.optimizer.zero_grad()
             terms.total.backward()

@@ -63,6 +63,14 @@ class AMPConfig:
     # allow (~4 rad/s over its pitch joints); slowed down, the human swing becomes one the arm
     # can perform.
     time_scale: float = 1.0
+    # Pad reference windows as the policy's are at an episode start (its first frame repeated),
+    # in the same proportion: otherwise the padding alone tells the policy's first H windows
+    # apart and their style reward is low whatever the arm does (hmamp.learn.amp.AMP).
+    pad_reference: bool = True
+    # m: the clips start where the head, winding up, first stands this high above the strike
+    # point (0 = whole clips). The published clips start with the hammer on the nail; the arm
+    # starts 0.275 m above it, so a clip's first frames are a motion it cannot meet from its start.
+    upswing_height: float = 0.0
 
 
 @dataclass
@@ -185,6 +193,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.goal_weight >= 0, "goal_weight", "must be >= 0"),
         (cfg.amp.history >= 1, "amp.history", "must be >= 1"),
         (cfg.amp.time_scale > 0, "amp.time_scale", "must be > 0"),
+        (cfg.amp.upswing_height >= 0, "amp.upswing_height", "must be >= 0 (m)"),
         (cfg.style_ramp_start >= 0, "style_ramp_start", "must be >= 0"),
         (cfg.stage2_start >= 0, "stage2_start", "must be >= 0"),
         (cfg.style_steps >= 0, "style_steps", "must be >= 0"),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hmamp.motion.clip import default_motion_paths, load_clips
+from hmamp.motion.clip import reference_clips
 from hmamp.motion.dataset import clip_features
 from hmamp.sim.env import NAIL_HEAD_Z, EnvConfig
 from hmamp.sim.start_poses import StartPoses, reference_start_poses, tool_pitch
@@ -14,13 +14,15 @@ FRAME_STRIDE = 2  # every other 50 Hz frame: neighbours differ by millimetres
 NUM_RADII = 6  # nail distances in the table
 
 
-def motion_start_poses(model, env_cfg: EnvConfig, motions: list[str], time_scale: float = 1.0) -> StartPoses:
+def motion_start_poses(model, env_cfg: EnvConfig, motions: list[str], time_scale: float = 1.0,
+                       upswing_height: float = 0.0) -> StartPoses:
     """The arm's poses for the clips' frames (head >= ``MIN_HEAD_HEIGHT`` above the strike point,
     at the control rate), for nails across ``env_cfg``'s nail region, with the joint velocities of
-    the clips played ``time_scale`` times slower (``AMPConfig.time_scale``)."""
+    the clips played ``time_scale`` times slower (``AMPConfig.time_scale``); the clips from
+    ``upswing_height`` on (``AMPConfig.upswing_height``)."""
     dt = env_cfg.control_dt
     frames, head_velocity, pitch_rate = [], [], []
-    for clip in load_clips(motions or default_motion_paths()):
+    for clip in reference_clips(motions, upswing_height):
         f = clip_features(clip, dt)
         frames.append(f)
         head_velocity.append(np.gradient(f[:, 14:17], dt, axis=0) / time_scale)

@@ -42,7 +42,7 @@ from hmamp.learn.config import TrainConfig, validate
 from hmamp.learn.exploration import CorrelatedGaussianDistribution
 from hmamp.learn.policy import export_policy
 from hmamp.learn.reference_starts import motion_start_poses
-from hmamp.motion.clip import default_motion_paths, load_clips
+from hmamp.motion.clip import reference_clips
 from hmamp.motion.dataset import MotionDataset
 from hmamp.motion.features import FEATURE_DIM, amp_features
 from hmamp.progress import bar
@@ -70,6 +70,12 @@ def fresh_windows(frame: torch.Tensor, history: int) -> torch.Tensor:
 def advance_windows(windows: torch.Tensor, frame: torch.Tensor) -> torch.Tensor:
     """The windows (N, H + 1, F) one step on: the oldest frame dropped, ``frame`` (N, F) appended."""
     return torch.cat([windows[:, 1:], frame[:, None, :]], dim=1)
+
+
+def episode_padding(episode_step: np.ndarray, history: int) -> np.ndarray:
+    """How many leading frames of a transition's window are its episode's first frame repeated
+    (see :func:`fresh_windows`), from the episode step the transition starts at (0 = first)."""
+    return np.maximum(history - 1 - np.asarray(episode_step), 0)
 
 
 def mix_rewards(
@@ -110,7 +116,8 @@ class AMPRunner:
         env_cfg = dataclasses.replace(cfg.env, reward_gamma=cfg.ppo.gamma)
         self.env = HammerEnv(env_cfg, seed=cfg.seed)
         if cfg.env.start_pose_fraction > 0:  # reference state initialisation from the clips
-            self.env.set_start_poses(motion_start_poses(self.env.model, cfg.env, cfg.motions, cfg.amp.time_scale))
+            self.env.set_start_poses(motion_start_poses(self.env.model, cfg.env, cfg.motions, cfg.amp.time_scale,
+                                                       cfg.amp.upswing_height))
         self.obs_layout = tuple((str(n), int(s)) for n, s in self.env.obs_layout)
         self.num_envs = self.env.num_envs
         self.reward_scale = float(cfg.env.control_dt) if cfg.reward_dt_scale else 1.0
@@ -152,17 +159,17 @@ class AMPRunner:
 
     def _build_amp(self) -> AMP:
         a = self.cfg.amp
-        clips = load_clips(self.cfg.motions or default_motion_paths())
+        clips = reference_clips(self.cfg.motions, a.upswing_height)
         dt = float(self.cfg.env.control_dt) / a.time_scale  # clip time between two reference frames
         self.motion = MotionDataset(clips, dt=dt, history=a.history, device=self.device)
 
-        def sample_reference(n: int) -> torch.Tensor:
-            return self.motion.sample(n)[..., self.feature_index]
+        def sample_reference(n: int, pad: torch.Tensor | None = None) -> torch.Tensor:
+            return self.motion.sample(n, pad=pad)[..., self.feature_index]
 
         return AMP(
             a.history + 1, len(self.feature_index), sample_reference, a.hidden_dims, a.activation, a.normalize_inputs,
             a.learning_rate, a.weight_decay_trunk, a.weight_decay_head, a.grad_penalty, a.num_updates,
-            a.batch_size, a.replay_size, a.gamma_d, self.device,
+            a.batch_size, a.replay_size, a.gamma_d, self.device, a.pad_reference,
         )
 
     def _obs(self, obs: np.ndarray) -> TensorDict:
@@ -215,7 +222,7 @@ class AMPRunner:
             if windows is not None:
                 flat = windows.reshape(steps * n, -1)
                 r_s, d = self.amp.style_reward(flat)
-                self.amp.record(flat)
+                self.amp.record(flat, torch.from_numpy(episode_padding(episode_step, cfg.amp.history)).reshape(-1))
                 style = raw_style = r_s.reshape(steps, n).cpu()
                 if cfg.style_payout == "knock":  # paid at the knock by _adjust_knocks
                     style = torch.zeros_like(raw_style)

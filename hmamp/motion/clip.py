@@ -10,6 +10,8 @@ spell ``pos_graps_z``, other tools name their points ``pos_hammerfunction_*`` or
 
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import math
 import re
@@ -98,6 +100,22 @@ class Clip:
         z = self.keypoints[:, FUNCTION, 2]
         top = int(np.argmax(z))
         return top + int(np.argmin(z[top:]))
+
+    def from_upswing_height(self, height: float) -> "Clip":
+        """The clip from the frame where the head, rising to the top of the wind-up, first stands
+        ``height`` m above the strike point (the top itself if it never rises that high).
+
+        A person may start with the hammer resting on the nail; an arm that starts higher (the
+        Gen3's home pose holds the head 0.275 m above the nail) can only meet the clip from there.
+        ``height <= 0`` keeps the whole clip.
+        """
+        if height <= 0:
+            return self
+        z = self.keypoints[:, FUNCTION, 2]
+        top, strike = int(np.argmax(z)), self.strike_frame()
+        reached = np.flatnonzero(z[: top + 1] - z[strike] >= height)
+        start = min(int(reached[0]) if len(reached) else top, self.num_frames - MIN_FRAMES)
+        return dataclasses.replace(self, keypoints=self.keypoints[start:])
 
     def head_path_to_strike(self) -> np.ndarray:
         """``(K, 3)`` head path from the first frame to the strike, m, relative to the head at the
@@ -258,6 +276,13 @@ def clip_paths(paths: Iterable[str | Path]) -> list[Path]:
 def load_clips(paths: Iterable[str | Path]) -> list[Clip]:
     """Load every clip of ``paths`` (files or folders of ``*.json``); stops at the first bad one."""
     return [load_clip(p) for p in clip_paths(paths)]
+
+
+def reference_clips(paths: Iterable[str | Path], upswing_height: float = 0.0) -> list[Clip]:
+    """The clips of ``paths`` (the built-in one if none), each from ``upswing_height`` m on
+    (:meth:`Clip.from_upswing_height`): the reference motion of training."""
+    paths = list(paths)
+    return [c.from_upswing_height(upswing_height) for c in load_clips(paths or default_motion_paths())]
 
 
 def clip_to_dict(clip: Clip) -> dict[str, Any]:

@@ -103,11 +103,25 @@ class MotionDataset:
         ids = torch.searchsorted(self._cdf, u, right=True)
         return ids.clamp_(max=self.num_clips - 1)
 
-    def sample(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
-        """``(n, history + 1, FEATURE_DIM)`` float32 windows; s = ``[:, :-1]``, s' = ``[:, 1:]``."""
+    def sample(self, n: int, generator: torch.Generator | None = None, pad: torch.Tensor | None = None) -> torch.Tensor:
+        """``(n, history + 1, FEATURE_DIM)`` float32 windows; s = ``[:, :-1]``, s' = ``[:, 1:]``.
+
+        ``pad`` (n,) int: in window i the first ``pad[i]`` frames are replaced by frame ``pad[i]``,
+        as an episode's first windows are padded with its first frame (:func:`pad_windows`).
+        """
         clip = self.sample_clip_ids(n, generator)
         u = torch.rand(n, generator=generator, device=self.device)
         starts = self._num_starts[clip]
         within = torch.minimum((u * starts).long(), starts - 1)
         rows = self._window_rows.index_select(0, self._window_offsets[clip] + within)
-        return rows.view(n, self.window, self.feature_dim)
+        windows = rows.view(n, self.window, self.feature_dim)
+        return windows if pad is None else pad_windows(windows, pad)
+
+
+def pad_windows(windows: torch.Tensor, pad: torch.Tensor) -> torch.Tensor:
+    """Windows (n, W, F) with their first ``pad[i]`` frames (n,) replaced by frame ``pad[i]``
+    (0 leaves a window as it is; ``W - 1`` repeats its last frame)."""
+    n, w, f = windows.shape
+    steps = torch.arange(w, device=windows.device)
+    index = torch.maximum(steps[None, :], pad.to(windows.device).clamp(0, w - 1)[:, None])
+    return windows.gather(1, index[..., None].expand(n, w, f))
