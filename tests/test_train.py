@@ -320,3 +320,16 @@ def test_recorded_windows_carry_their_episode_start_padding():
         assert (x[:, : k + 1] == x[:, k : k + 1]).all()  # the first k + 1 frames: the episode's first
         assert (x[:, k + 1] != x[:, k]).any(-1).all()  # then the arm has moved
     assert (windows[pad == 0][:, 0] != windows[pad == 0][:, 1]).any(-1).all()
+
+
+def test_upswing_height_and_head_features_reach_the_discriminator_and_the_starts():
+    cfg = config_io.override(tiny_config(0.4), ["amp.features=head", "amp.upswing_height=0.2",
+                                                 "env.start_pose_fraction=1.0"])
+    runner = AMPRunner(cfg, None, progress=False)
+    whole = AMPRunner(config_io.override(tiny_config(0.4), ["env.start_pose_fraction=1.0"]), None, progress=False)
+    assert runner.feature_index == [14, 15, 16]  # the head's place relative to the target, m
+    assert len(runner.motion.frames[0]) < len(whole.motion.frames[0])  # the clip's start is cut
+    assert runner.motion.frames[0][0, 16] >= 0.2 > whole.motion.frames[0][0, 16]
+    assert runner.env.start_poses.poses.shape[1] < whole.env.start_poses.poses.shape[1]  # starts: the cut clip
+    with pytest.raises(UserError, match="amp.upswing_height"):
+        AMPRunner(config_io.override(tiny_config(0.4), ["amp.upswing_height=-0.1"]), None, progress=False)

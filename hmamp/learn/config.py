@@ -46,7 +46,9 @@ class AMPConfig:
     """The discriminator and its training."""
 
     history: int = 5  # H: a window is H + 1 frames (s = first H, s' = last H)
-    features: str = "all"  # "all" 17 amp_features, "tool" (tool axis + head direction), "swing" (tool + head place)
+    # "all" 17 amp_features, "tool" (tool axis + head direction), "swing" (tool + head place),
+    # "head" (the head's place relative to the target only: its path); hmamp.learn.runner
+    features: str = "all"
     hidden_dims: tuple[int, ...] = (1024, 512)
     activation: str = "elu"
     normalize_inputs: bool = True
@@ -200,7 +202,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (0.0 <= cfg.knock_style_gate <= 1.0, "knock_style_gate", "must be in [0, 1]"),
         (cfg.style_payout in ("step", "knock"), "style_payout", "must be 'step' or 'knock'"),
         (cfg.stage2_goal_weight >= 0 and cfg.stage2_style_weight >= 0, "stage2_goal_weight", "weights must be >= 0"),
-        (cfg.amp.features in ("all", "tool", "swing"), "amp.features", "must be 'all', 'tool' or 'swing'"),
+        (cfg.amp.features in ("all", "tool", "swing", "head"), "amp.features", "must be 'all', 'tool', 'swing' or 'head'"),
         (0.0 <= cfg.env.start_pose_fraction <= 1.0, "env.start_pose_fraction", "must be in [0, 1]"),
         (cfg.style_ramp_iterations >= 0, "style_ramp_iterations", "must be >= 0"),
         (cfg.amp.replay_size >= 1, "amp.replay_size", "must be >= 1"),

@@ -51,9 +51,12 @@ from hmamp.sim.env import HammerEnv
 # Which amp_features columns the discriminator sees (hmamp.motion.features layout): "all";
 # "tool": the tool axis and the head direction only ([6:9] and [11:14]), which the robot's wrist
 # can match whatever its arm kinematics; "swing": those and the head's place relative to the
-# nail ([14:17], m), so a hammer pushed straight down no longer looks like a human at rest.
+# nail ([14:17], m), so a hammer pushed straight down no longer looks like a human at rest;
+# "head": the head's place only, its path: a person turns the hammer through ~140 degrees
+# (pitch -20 to +120 in the published clips) in a third of a second, a turn the Gen3's wrist
+# cannot make inside an episode, while the head's path it can follow.
 AMP_FEATURE_SETS = {"all": list(range(FEATURE_DIM)), "tool": [6, 7, 8, 11, 12, 13],
-                    "swing": [6, 7, 8, 11, 12, 13, 14, 15, 16]}
+                    "swing": [6, 7, 8, 11, 12, 13, 14, 15, 16], "head": [14, 15, 16]}
 
 CONFIG_FILE = "config.yaml"
 CHECKPOINT_FILE = "checkpoint.pt"
