@@ -105,6 +105,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--trials", type=int, default=100)
     p.add_argument("--seed", type=int, default=0, help="seed of the evaluation placements (training: --set seed=N)")
     p.add_argument("--baseline-frechet", type=float, help="RL-noAMP mean Frechet (m); skips training the baseline")
+    p.add_argument("--human-from", type=float, default=0.0, metavar="M",
+                   help="human head paths from M m up their wind-up (hmamp evaluate --human-from; default 0)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config overrides (both runs)")
     p.add_argument("--out", default="runs/time_to_skill")
     p.add_argument("--json", help="write the figures here")
@@ -114,9 +116,10 @@ def main(argv: list[str] | None = None) -> int:
     cfg.motions = list(args.motions)
     cfg.num_iterations = 10**9  # the budget is wall time
     validate(cfg)
-    humans = ev.human_head_paths(args.motions)
+    humans = ev.human_head_paths(args.motions, args.human_from)
     out = Path(args.out)
     report: dict = {"preset": args.preset, "overrides": args.set, "minutes": args.minutes, "trials": args.trials,
+                    "human_from_m": args.human_from,
                     "config": config_io.to_dict(cfg)}
 
     baseline = args.baseline_frechet

@@ -166,3 +166,17 @@ def test_report_video_of_a_strike(dppcp_eval, tmp_path):
         assert "No video for DPPCP" in md
         pytest.skip("no offscreen OpenGL here: " + md.split("No video for DPPCP:")[1].splitlines()[0])
     assert (out / "dppcp.mp4").stat().st_size > 10_000 and "dppcp.mp4" in md
+
+
+def test_human_paths_from_an_upswing_height():
+    from hmamp.eval.evaluate import human_head_paths
+
+    whole, cut = human_head_paths(None), human_head_paths(None, 0.2)
+    for w, c in zip(whole, cut):
+        assert len(c) < len(w) and np.allclose(c, w[len(w) - len(c):])  # the same path, its start dropped
+        assert c[0, 2] >= 0.2 > w[0, 2]  # m above the strike point
+
+
+def test_negative_human_from_is_refused(capsys):
+    assert main(["evaluate", "--method", "dppcp", "--trials", "1", "--human-from", "-0.1"]) == 2
+    assert "--human-from" in _exit_line(capsys)

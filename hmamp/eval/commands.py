@@ -23,6 +23,16 @@ def _positive(name: str):
     return parse
 
 
+def _metres(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise UserError(f"expected a height in metres, got {text!r}", "--human-from") from None
+    if not (v >= 0 and v < float("inf")):
+        raise UserError(f"must be a finite height >= 0 m, got {text}", "--human-from")
+    return v
+
+
 def check_output_file(path: str | None, option: str) -> None:
     """Fail before any work when an output file's folder cannot be created or written."""
     if path is None:
@@ -55,7 +65,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     env_cfg = eval_env_config(min(args.envs, args.trials), args.clean)
     layout = HammerEnv(dataclasses.replace(env_cfg, num_envs=1)).obs_layout
     controller, source = ev.make_controller(args.method, layout, args.run, args.policy)
-    humans = ev.human_head_paths(args.motions)
+    humans = ev.human_head_paths(args.motions, args.human_from)
     placements = ev.nail_placements(env_cfg, args.trials, args.seed)
     trials = ev.run_trials(controller, env_cfg, placements, args.seed, humans, desc=f"evaluate {args.method}")
     result = ev.result_dict(args.method, source, args.seed, env_cfg, trials, humans)
@@ -89,6 +99,9 @@ def add_evaluate_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--envs", type=_positive("--envs"), default=50, help="parallel environments per batch (default 50)")
     p.add_argument("--clean", action="store_true", help="turn domain randomization and observation noise off")
     p.add_argument("--motions", nargs="+", metavar="PATH", help="human clips for the Frechet distance (default: built-in)")
+    p.add_argument("--human-from", type=_metres, default=0.0, metavar="M",
+                   help="compare with the human head paths from where the wind-up first reaches M metres above the "
+                        "strike point (default 0: the whole clips; the arm starts 0.275 m above the nail)")
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -141,11 +141,13 @@ def nail_placements(env_cfg, n: int, seed: int) -> np.ndarray:
     return np.stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)], axis=1)
 
 
-def human_head_paths(paths: Sequence[str | Path] | None) -> list[np.ndarray]:
-    """The human clips' head paths to the strike (strike-plane frame, relative to the strike point)."""
-    from hmamp.motion.clip import default_motion_paths, load_clips
+def human_head_paths(paths: Sequence[str | Path] | None, upswing_height: float = 0.0) -> list[np.ndarray]:
+    """The human clips' head paths to the strike (strike-plane frame, relative to the strike point),
+    each from where its wind-up first reaches ``upswing_height`` m (0: from the clip's first frame;
+    see :meth:`hmamp.motion.clip.Clip.from_upswing_height`)."""
+    from hmamp.motion.clip import reference_clips
 
-    return [c.head_path_to_strike() for c in load_clips(paths or default_motion_paths())]
+    return [c.head_path_to_strike() for c in reference_clips(paths or [], upswing_height)]
 
 
 def _force_trace(sig: dict[str, np.ndarray], span, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
