@@ -270,15 +270,17 @@ def test_reference_time_scale_plays_the_clips_slower():
     assert len(slow.motion.frames[0]) == pytest.approx(2.5 * len(fast.motion.frames[0]), rel=0.05)
 
 
-def _knock_in_env0_at_step4(runner: AMPRunner) -> None:
+def _knock_in_env0_at_step4(runner: AMPRunner, failure: bool = False) -> None:
     """Zero the stored rewards, then apply the knock terms to two made-up steps of two envs:
-    env 0 (style 0.2, 0.6; mean 0.4) knocks at its episode step 4, env 1 does not."""
+    env 0 (style 0.2, 0.6; mean 0.4) knocks (or fails) at its episode step 4, env 1 does not."""
     runner.alg.storage.rewards.zero_()
     runner._style_sum.zero_()
     runner._style_count.zero_()
     r_s = torch.tensor([[0.2, 0.5], [0.6, 0.5]])
-    success = np.array([[False, False], [True, False]])
-    info = [({"reward_terms": {"force": np.zeros(2, np.float32)}, "success": success[t]}, success[t]) for t in range(2)]
+    ended = np.array([[False, False], [True, False]])
+    success, failed = (np.zeros_like(ended), ended) if failure else (ended, np.zeros_like(ended))
+    info = [({"reward_terms": {"force": np.zeros(2, np.float32)}, "success": success[t], "failure": failed[t]}, ended[t])
+            for t in range(2)]
     runner._adjust_knocks(r_s, info, np.array([[3, 0], [4, 1]]), beta=0.4)
 
 
@@ -291,6 +293,18 @@ def test_knock_style_bonus_pays_the_rest_of_the_episode_at_its_mean_style():
     bonus = 0.4 * 0.4 * sum(g**k for k in range(1, 10 - 1 - 4 + 1))  # mean 0.4, 5 steps left after step 4
     expected = torch.tensor([[0.0, 0.0], [bonus, 0.0], [0.0, 0.0], [0.0, 0.0]])  # 4-step storage, 2 used
     torch.testing.assert_close(runner.alg.storage.rewards.squeeze(-1), expected, rtol=1e-5, atol=1e-6)
+
+
+def test_failure_style_bonus_pays_the_rest_of_the_episode_at_a_failure():
+    g = 0.99
+    bonus = 0.4 * 0.4 * sum(g**k for k in range(1, 10 - 1 - 4 + 1))
+    for options, paid in ((["failure_style_bonus=true"], bonus), (["knock_style_bonus=true"], 0.0)):
+        cfg = config_io.override(tiny_config(0.4, num_envs=2), options + ["env.episode_steps=10"])
+        runner = AMPRunner(cfg, None, progress=False)
+        runner.collect()
+        _knock_in_env0_at_step4(runner, failure=True)
+        expected = torch.tensor([[0.0, 0.0], [paid, 0.0], [0.0, 0.0], [0.0, 0.0]])
+        torch.testing.assert_close(runner.alg.storage.rewards.squeeze(-1), expected, rtol=1e-5, atol=1e-6)
 
 
 def test_style_payout_knock_pays_the_whole_episode_style_at_the_knock_only():

@@ -110,6 +110,9 @@ class TrainConfig:
     # the episode's mean style reward (discounted): ending the episode by knocking then costs no
     # style reward, so a strong style term cannot make holding a wind-up pay more than striking.
     knock_style_bonus: bool = False
+    # The same at a failure (a contact that ends the episode): the style then pays by the mean
+    # quality of the motion, not by its length, so a strike that misses costs no style reward.
+    failure_style_bonus: bool = False
     # "step": the style reward is paid every step (SPEC 3). "knock": it is judged every step but
     # paid only at a knock, as beta * (the episode's mean style) * sum_{k<L} gamma^k (L the step
     # limit): a held wind-up then earns nothing, and a human-like swing makes the knock worth more

@@ -236,7 +236,7 @@ class AMPRunner:
                 self.alg.storage.rewards += (self.reward_scale * beta * r_s).reshape(steps, n, 1)
                 out.update({"reward/style": float(style.mean()), "amp/style_judged": float(raw_style.mean()),
                             "amp/D_policy_rollout": float(d.mean()), "amp/style_weight": beta})
-                if cfg.knock_style_gate > 0 or cfg.knock_style_bonus or cfg.style_payout == "knock":
+                if cfg.knock_style_gate > 0 or cfg.knock_style_bonus or cfg.failure_style_bonus or cfg.style_payout == "knock":
                     out.update(self._adjust_knocks(raw_style, steps_info, episode_step, beta))
             self.alg.compute_returns(self.obs)
         for t, (info, done) in enumerate(steps_info):
@@ -248,7 +248,8 @@ class AMPRunner:
                        episode_step: np.ndarray, beta: float) -> dict[str, float]:
         """The knock terms that depend on the episode's mean style ``m`` (every step judged):
         ``knock_style_gate`` g scales the force reward by ``(1 - g) + g * m``;
-        ``knock_style_bonus`` adds ``beta * m * sum_{k=1..R} gamma^k`` at a success, R = steps left;
+        ``knock_style_bonus`` adds ``beta * m * sum_{k=1..R} gamma^k`` at a success, R = steps left
+        (``failure_style_bonus``: at a failure);
         ``style_payout = "knock"`` adds ``beta * m * sum_{k=0..L-1} gamma^k`` at a success, L = the
         episode's step limit (the whole episode's style, paid at once)."""
         cfg = self.cfg
@@ -265,9 +266,10 @@ class AMPRunner:
                 factors.append(factor[knocked])
             extra = weight * force * (factor - 1.0)
             success = torch.from_numpy(info["success"])
-            if cfg.knock_style_bonus:
+            if cfg.knock_style_bonus or cfg.failure_style_bonus:
                 left = torch.from_numpy(cfg.env.episode_steps - 1 - episode_step[t]).clamp(min=0).float()
-                extra = extra + success * beta * mean * gamma * (1.0 - gamma**left) / (1.0 - gamma)
+                ended = success * cfg.knock_style_bonus + torch.from_numpy(info.get("failure", np.zeros_like(info["success"]))) * cfg.failure_style_bonus
+                extra = extra + ended * beta * mean * gamma * (1.0 - gamma**left) / (1.0 - gamma)
             if cfg.style_payout == "knock":
                 extra = extra + success * beta * mean * (1.0 - gamma**cfg.env.episode_steps) / (1.0 - gamma)
             self.alg.storage.rewards[t] += (self.reward_scale * extra).reshape(-1, 1).to(self.device)
