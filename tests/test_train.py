@@ -347,3 +347,18 @@ def test_upswing_height_and_head_features_reach_the_discriminator_and_the_starts
     assert runner.env.start_poses.poses.shape[1] < whole.env.start_poses.poses.shape[1]  # starts: the cut clip
     with pytest.raises(UserError, match="amp.upswing_height"):
         AMPRunner(config_io.override(tiny_config(0.4), ["amp.upswing_height=-0.1"]), None, progress=False)
+
+
+def test_level_reference_starts_hold_the_hammer_face_down():
+    from hmamp.motion.features import amp_features
+
+    def start_pitches(option: str) -> np.ndarray:
+        cfg = config_io.override(tiny_config(0.4, num_envs=16), ["env.start_pose_fraction=1.0", f"env.start_pose_pitch={option}"])
+        runner = AMPRunner(cfg, None, progress=False)
+        axis = amp_features(runner.env.keypoints(), runner.env.targets())[:, 6:9]  # tool axis, strike plane
+        return np.degrees(np.arctan2(axis[:, 2], axis[:, 0]))
+
+    assert np.abs(start_pitches("level")).max() < 5.0  # deg
+    assert np.abs(start_pitches("clip")).max() > 20.0
+    with pytest.raises(UserError, match="start_pose_pitch"):
+        AMPRunner(config_io.override(tiny_config(0.4), ["env.start_pose_pitch=up"]), None, progress=False)

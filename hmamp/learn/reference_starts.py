@@ -19,7 +19,7 @@ def motion_start_poses(model, env_cfg: EnvConfig, motions: list[str], time_scale
     """The arm's poses for the clips' frames (head >= ``MIN_HEAD_HEIGHT`` above the strike point,
     at the control rate), for nails across ``env_cfg``'s nail region, with the joint velocities of
     the clips played ``time_scale`` times slower (``AMPConfig.time_scale``); the clips from
-    ``upswing_height`` on (``AMPConfig.upswing_height``)."""
+    ``upswing_height`` on (``AMPConfig.upswing_height``); the hammer pitched as ``env_cfg.start_pose_pitch``."""
     dt = env_cfg.control_dt
     frames, head_velocity, pitch_rate = [], [], []
     for clip in reference_clips(motions, upswing_height):
@@ -33,5 +33,9 @@ def motion_start_poses(model, env_cfg: EnvConfig, motions: list[str], time_scale
     y_far = max(abs(env_cfg.nail_y[0]), abs(env_cfg.nail_y[1]))
     y_near = 0.0 if env_cfg.nail_y[0] <= 0.0 <= env_cfg.nail_y[1] else min(abs(env_cfg.nail_y[0]), abs(env_cfg.nail_y[1]))
     radii = np.linspace(np.hypot(x_lo, y_near), np.hypot(x_hi, y_far), NUM_RADII)
-    return reference_start_poses(model, frames[keep, 14:17], tool_pitch(frames[keep, 6:9]), radii, NAIL_HEAD_Z,
+    if env_cfg.start_pose_pitch == "level":  # the hammer face down, not turning: the head's path only
+        pitch, pitch_rate = np.zeros(len(frames)), np.zeros(len(frames))
+    else:
+        pitch = tool_pitch(frames[:, 6:9])
+    return reference_start_poses(model, frames[keep, 14:17], pitch[keep], radii, NAIL_HEAD_Z,
                                  head_velocity[keep], pitch_rate[keep])

@@ -105,6 +105,10 @@ class EnvConfig:
     # ... and moving: the table's joint velocities too (the reference's, scaled down as a whole to
     # the speed limits), so these episodes start in mid-swing, e.g. on the way down to the nail.
     start_pose_velocity: bool = False
+    # The hammer's pitch in those poses: "clip" as the reference holds it, "level" face down
+    # (only the head's place from the reference: the turn a person gives the hammer is beyond the
+    # arm's wrist, so a policy that follows the head's path never holds the clips' pitch).
+    start_pose_pitch: Literal["clip", "level"] = "clip"
     w_distance: float = 1.0
     force_scale: float = 100.0  # N, F_d
     w_torque: float = 0.0  # penalty per (N*m)^2, summed over joints
