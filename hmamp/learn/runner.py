@@ -268,8 +268,9 @@ class AMPRunner:
             success = torch.from_numpy(info["success"])
             if cfg.knock_style_bonus or cfg.failure_style_bonus:
                 left = torch.from_numpy(cfg.env.episode_steps - 1 - episode_step[t]).clamp(min=0).float()
-                ended = success * cfg.knock_style_bonus + torch.from_numpy(info.get("failure", np.zeros_like(info["success"]))) * cfg.failure_style_bonus
-                extra = extra + ended * beta * mean * gamma * (1.0 - gamma**left) / (1.0 - gamma)
+                failure = torch.from_numpy(info.get("failure", np.zeros_like(info["success"])))
+                paid = success * cfg.knock_style_bonus + failure * cfg.failure_style_bonus
+                extra = extra + paid * beta * mean * gamma * (1.0 - gamma**left) / (1.0 - gamma)
             if cfg.style_payout == "knock":
                 extra = extra + success * beta * mean * (1.0 - gamma**cfg.env.episode_steps) / (1.0 - gamma)
             self.alg.storage.rewards[t] += (self.reward_scale * extra).reshape(-1, 1).to(self.device)

@@ -11,7 +11,6 @@ spell ``pos_graps_z``, other tools name their points ``pos_hammerfunction_*`` or
 from __future__ import annotations
 
 import dataclasses
-
 import json
 import math
 import re
@@ -101,7 +100,7 @@ class Clip:
         top = int(np.argmax(z))
         return top + int(np.argmin(z[top:]))
 
-    def from_upswing_height(self, height: float) -> "Clip":
+    def from_upswing_height(self, height: float) -> Clip:
         """The clip from the frame where the head, rising to the top of the wind-up, first stands
         ``height`` m above the strike point (the top itself if it never rises that high).
 
