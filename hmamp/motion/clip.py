@@ -10,11 +10,10 @@ spell ``pos_graps_z``, other tools name their points ``pos_hammerfunction_*`` or
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -114,7 +113,7 @@ class Clip:
         top, strike = int(np.argmax(z)), self.strike_frame()
         reached = np.flatnonzero(z[: top + 1] - z[strike] >= height)
         start = min(int(reached[0]) if len(reached) else top, self.num_frames - MIN_FRAMES)
-        return dataclasses.replace(self, keypoints=self.keypoints[start:])
+        return replace(self, keypoints=self.keypoints[start:])
 
     def head_path_to_strike(self) -> np.ndarray:
         """``(K, 3)`` head path from the first frame to the strike, m, relative to the head at the
