@@ -111,6 +111,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default="runs/time_to_skill")
     p.add_argument("--json", help="write the figures here")
     args = p.parse_args(argv)
+    if not args.human_from >= 0:
+        p.error(f"--human-from must be a height >= 0 m, got {args.human_from}")
 
     cfg = config_io.override(preset(args.preset), args.set)
     cfg.motions = list(args.motions)
