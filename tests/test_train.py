@@ -296,10 +296,10 @@ def test_knock_style_bonus_pays_the_rest_of_the_episode_at_its_mean_style():
 
 
 def test_failure_style_bonus_pays_the_rest_of_the_episode_at_a_failure():
-    g = 0.99
-    bonus = 0.4 * 0.4 * sum(g**k for k in range(1, 10 - 1 - 4 + 1))
-    for options, paid in ((["failure_style_bonus=true"], bonus), (["knock_style_bonus=true"], 0.0)):
+    for options, pays in ((["failure_style_bonus=true"], True), (["knock_style_bonus=true"], False)):
         cfg = config_io.override(tiny_config(0.4, num_envs=2), options + ["env.episode_steps=10"])
+        g = cfg.ppo.gamma
+        paid = 0.4 * 0.4 * sum(g**k for k in range(1, 10 - 1 - 4 + 1)) if pays else 0.0  # mean 0.4, 5 steps left
         runner = AMPRunner(cfg, None, progress=False)
         runner.collect()
         _knock_in_env0_at_step4(runner, failure=True)
