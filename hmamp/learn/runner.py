@@ -268,7 +268,7 @@ class AMPRunner:
             success = torch.from_numpy(info["success"])
             if cfg.knock_style_bonus or cfg.failure_style_bonus:
                 left = torch.from_numpy(cfg.env.episode_steps - 1 - episode_step[t]).clamp(min=0).float()
-                failure = torch.from_numpy(info.get("failure", np.zeros_like(info["success"])))
+                failure = torch.from_numpy(info["failure"])
                 paid = success * cfg.knock_style_bonus + failure * cfg.failure_style_bonus
                 extra = extra + paid * beta * mean * gamma * (1.0 - gamma**left) / (1.0 - gamma)
             if cfg.style_payout == "knock":
