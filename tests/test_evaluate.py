@@ -180,3 +180,18 @@ def test_human_paths_from_an_upswing_height():
 def test_negative_human_from_is_refused(capsys):
     assert main(["evaluate", "--method", "dppcp", "--trials", "1", "--human-from", "-0.1"]) == 2
     assert "--human-from" in _exit_line(capsys)
+
+
+def test_a_policy_is_evaluated_with_the_action_mapping_it_was_trained_with(tmp_path):
+    from rsl_rl.modules import MLP
+
+    from hmamp.eval.evaluate import PolicyController, load_policy_file, with_policy_actions
+    from hmamp.learn.policy import export_policy
+    from hmamp.sim.env import OBS_LAYOUT
+
+    dim = sum(s for _, s in OBS_LAYOUT)
+    export_policy(tmp_path / "p.pt", MLP(dim, 7, [8], "elu"), torch.zeros(dim), torch.ones(dim), 1e-2, OBS_LAYOUT,
+                  [8], "elu", 7, config={"env": {"action_mode": "relative", "relative_scale": 0.07}})
+    controller = PolicyController(load_policy_file(tmp_path / "p.pt", OBS_LAYOUT))
+    cfg = with_policy_actions(EnvConfig(num_envs=3), controller)
+    assert (cfg.action_mode, cfg.relative_scale, cfg.num_envs) == ("relative", 0.07, 3)

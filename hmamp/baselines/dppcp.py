@@ -9,7 +9,7 @@ squares on ``mj_jacSite``, position and the full orientation: face down, hammer 
 strike plane; nullspace pulled toward the home pose) turns the path into joint angles on a
 private ``MjData``.  Each segment is timed as fast as the Gen3's joint speed limits allow, and
 the known delays of the environment's joint controller are planned out (:func:`joint_targets`).
-The targets go out as actions ``(q_target - default_qpos) / 0.5`` through the same
+The targets go out as actions (``HammerEnv.actions_for``, either action mode) through the same
 ``HammerEnv.step`` (same PD, torque and speed limits) as the learned policies.
 """
 
@@ -22,7 +22,6 @@ import numpy as np
 
 from hmamp.sim import gen3
 
-ACTION_SCALE = 0.5  # rad per action unit: target = default_qpos + 0.5 * action (the env's convention)
 
 
 @dataclass
@@ -239,8 +238,8 @@ class DPPCPController:
             self.step_count[i] = 0
 
     def act(self, obs: np.ndarray, env) -> np.ndarray:
-        """Actions (N, 7): the planned joint targets of this step, as ``(q - default_qpos) / 0.5``."""
+        """Actions (N, 7): the planned joint targets of this step (``HammerEnv.actions_for``)."""
         k = np.minimum(self.step_count, self.q_plan.shape[1] - 1)
         q = self.q_plan[np.arange(len(k)), k]
         self.step_count += 1
-        return ((q - np.asarray(env.default_qpos)) / ACTION_SCALE).astype(np.float32)
+        return env.actions_for(q)

@@ -65,6 +65,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     env_cfg = eval_env_config(min(args.envs, args.trials), args.clean)
     layout = HammerEnv(dataclasses.replace(env_cfg, num_envs=1)).obs_layout
     controller, source = ev.make_controller(args.method, layout, args.run, args.policy)
+    env_cfg = ev.with_policy_actions(env_cfg, controller)
     humans = ev.human_head_paths(args.motions, args.human_from)
     placements = ev.nail_placements(env_cfg, args.trials, args.seed)
     trials = ev.run_trials(controller, env_cfg, placements, args.seed, humans, desc=f"evaluate {args.method}")

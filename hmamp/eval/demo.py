@@ -29,6 +29,7 @@ def evaluate_method(method: str, args: argparse.Namespace, humans, policy: str |
     env_cfg = eval_env_config(min(args.envs, args.trials), args.clean)
     layout = HammerEnv(dataclasses.replace(env_cfg, num_envs=1)).obs_layout
     controller, source = ev.make_controller(method, layout, policy=policy)
+    env_cfg = ev.with_policy_actions(env_cfg, controller)
     placements = ev.nail_placements(env_cfg, args.trials, args.seed)
     trials = ev.run_trials(controller, env_cfg, placements, args.seed, humans, desc=f"demo {method}")
     return ev.result_dict(method, source, args.seed, env_cfg, trials, humans)

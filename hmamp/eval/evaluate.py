@@ -134,6 +134,18 @@ def make_controller(method: str, env_obs_layout, run: str | None = None, policy:
     return PolicyController(load_policy_file(path, env_obs_layout)), str(path)
 
 
+ACTION_SETTINGS = ("action_mode", "action_scale", "relative_scale", "action_clip")
+
+
+def with_policy_actions(env_cfg, controller):
+    """``env_cfg`` with the action mapping a learned policy was trained with (from its saved
+    training config): a policy's actions mean nothing under another mapping."""
+    policy = getattr(controller, "policy", None)
+    trained = (getattr(policy, "config", None) or {}).get("env") or {}
+    changes = {k: trained[k] for k in ACTION_SETTINGS if k in trained}
+    return dataclasses.replace(env_cfg, **changes) if changes else env_cfg
+
+
 def nail_placements(env_cfg, n: int, seed: int) -> np.ndarray:
     """``(n, 2)`` nail (x, y) positions, m, uniform over the env's nail region, from ``seed`` only."""
     (x0, x1), (y0, y1) = env_cfg.nail_x, env_cfg.nail_y
@@ -254,7 +266,7 @@ def format_table(summaries: dict[str, dict[str, dict[str, float]]]) -> str:
 
 def env_summary(env_cfg) -> dict[str, Any]:
     """The evaluation environment's settings that matter for reading the numbers."""
-    keys = ("num_envs", "episode_steps", "control_dt", "timestep", "speed_limits", "randomize", "obs_noise")
+    keys = ("num_envs", "episode_steps", "control_dt", "timestep", "speed_limits", "randomize", "obs_noise", "action_mode")
     return {k: getattr(env_cfg, k) for k in keys if hasattr(env_cfg, k)}
 
 

@@ -1,7 +1,8 @@
 """``HammerEnv``: N Kinova Gen3 arms with a hammer, one nail each, stepped together on CPU MuJoCo.
 
 Control (SPEC 5): the policy's action ``a`` (N, 7) gives joint targets
-``q_des = default + 0.5 * a`` (clipped to the joint ranges). A joint PD servo in MuJoCo
+``q_des = default + 0.5 * a`` (clipped to the joint ranges), or with ``action_mode="relative"``
+``q_des = q_ref + 0.1 * a`` (a step from the current reference, below). A joint PD servo in MuJoCo
 (``kp*(q_ref - q) - kd*qd``, gravity compensation added, total clamped to 39/9 N*m) runs at every
 0.002 s substep; the policy acts at 50 Hz (10 substeps).
 
@@ -82,7 +83,13 @@ class EnvConfig:
     noise_joint: float = 0.02  # rad, uniform +-, joint positions
     nail_x: tuple[float, float] = (0.45, 0.75)  # m, robot base frame
     nail_y: tuple[float, float] = (-0.2, 0.2)  # m
-    action_scale: float = 0.5
+    # "absolute": q_des = default + action_scale * a (SPEC 5). "relative": q_des = q_ref +
+    # relative_scale * a, a step from where the rate-limited reference stands, so a zero action
+    # holds the pose: a reference start is kept instead of pulled home, and the policy commands
+    # the motion (up to the speed limits) rather than a place the servo lags behind.
+    action_mode: Literal["absolute", "relative"] = "absolute"
+    action_scale: float = 0.5  # rad per unit action, absolute mode
+    relative_scale: float = 0.1  # rad per unit action, relative mode
     action_clip: float = 10.0
     knock_force: float = 20.0  # N, peak head-nail force over the substeps that counts as a knock
     w_force: float = 1e5
@@ -131,6 +138,8 @@ class HammerEnv:
             raise UserError("control_dt must be a whole multiple of timestep", f"control_dt={cfg.control_dt}, timestep={cfg.timestep}")
         if cfg.gains not in ("tracking", "paper"):
             raise UserError(f"gains must be 'tracking' or 'paper', got {cfg.gains!r}", "gains")
+        if cfg.action_mode not in ("absolute", "relative"):
+            raise UserError(f"action_mode must be 'absolute' or 'relative', got {cfg.action_mode!r}", "action_mode")
         self.nsub = int(round(nsub))
         model = load_model()
         model.opt.timestep = cfg.timestep
@@ -302,11 +311,22 @@ class HammerEnv:
         self._v_ref[:] = v
         self._q_ref += v * dt
 
+    def actions_for(self, q_target: np.ndarray) -> np.ndarray:
+        """The actions (N, 7) whose joint targets are ``q_target`` (N, 7) rad this step: the
+        inverse of the action mapping (``cfg.action_mode``), for planners that drive the env."""
+        q_target = np.asarray(q_target, np.float64)
+        if self.cfg.action_mode == "relative":
+            return ((q_target - self._q_ref) / self.cfg.relative_scale).astype(np.float32)
+        return ((q_target - self._home) / self.cfg.action_scale).astype(np.float32)
+
     def step(self, actions: Any):
         a = self._check_actions(actions)
         cfg, be, n = self.cfg, self.backend, self.num_envs
         a_clip = np.clip(a, -cfg.action_clip, cfg.action_clip).astype(np.float64)
-        q_des = np.clip(self._home + cfg.action_scale * a_clip, self._q_lo, self._q_hi)
+        if cfg.action_mode == "relative":
+            q_des = np.clip(self._q_ref + cfg.relative_scale * a_clip, self._q_lo, self._q_hi)
+        else:
+            q_des = np.clip(self._home + cfg.action_scale * a_clip, self._q_lo, self._q_hi)
         self._reference(q_des)
         if cfg.speed_limits:
             # The servo set point integrates v_ref in MuJoCo; leading it by kd/kp*v_ref makes the
