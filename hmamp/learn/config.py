@@ -208,6 +208,8 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.amp.features in ("all", "tool", "swing", "head"), "amp.features", "must be 'all', 'tool', 'swing' or 'head'"),
         (0.0 <= cfg.env.start_pose_fraction <= 1.0, "env.start_pose_fraction", "must be in [0, 1]"),
         (cfg.env.start_pose_pitch in ("clip", "level"), "env.start_pose_pitch", "must be 'clip' or 'level'"),
+        (cfg.env.action_mode in ("absolute", "relative"), "env.action_mode", "must be 'absolute' or 'relative'"),
+        (cfg.env.relative_scale > 0, "env.relative_scale", "must be > 0 (rad)"),
         (cfg.style_ramp_iterations >= 0, "style_ramp_iterations", "must be >= 0"),
         (cfg.amp.replay_size >= 1, "amp.replay_size", "must be >= 1"),
         (cfg.amp.batch_size >= 1, "amp.batch_size", "must be >= 1"),
