@@ -133,3 +133,25 @@ def test_unknown_action_mode_is_refused():
 
     with pytest.raises(UserError, match="action_mode"):
         make(1, action_mode="velocity")
+
+
+def test_cartesian_actions_move_the_head_straight_within_the_speed_limits():
+    env = make(3, action_mode="cartesian", randomize=False, obs_noise=False)
+    assert env.action_dim == 6 and dict(env.obs_layout)["prev_action"] == 6
+    env.reset(seed=0)
+    head0 = env.keypoints()[:, 6].copy()
+    for _ in range(10):
+        env.step(np.zeros((3, 6)))
+    np.testing.assert_allclose(env.keypoints()[:, 6], head0, atol=2e-3)  # zero twist: the head stays
+    up = np.zeros((3, 6))
+    up[:, 2] = 0.5  # 0.5 m/s up
+    peak = 0.0
+    for _ in range(25):
+        *_, info = env.step(up)
+        peak = max(peak, float((np.abs(info["signals"]["qvel"]) / env.velocity_limit).max()))
+    rise = env.keypoints()[:, 6] - head0
+    assert (rise[:, 2] > 0.15).all()  # 0.5 s at up to 0.5 m/s
+    assert (np.linalg.norm(rise[:, :2], axis=1) < 0.2 * rise[:, 2]).all()  # and straight up
+    assert peak < 1.05
+    with pytest.raises(ValueError, match="cartesian"):
+        env.actions_for(np.zeros((3, 7)))

@@ -362,3 +362,13 @@ def test_level_reference_starts_hold_the_hammer_face_down():
     assert np.abs(start_pitches("clip")).max() > 20.0
     with pytest.raises(UserError, match="start_pose_pitch"):
         AMPRunner(config_io.override(tiny_config(0.4), ["env.start_pose_pitch=up"]), None, progress=False)
+
+
+def test_a_cartesian_run_trains_and_its_policy_evaluates_with_six_actions(tmp_path, capsys):
+    out = tmp_path / "cart"
+    assert train(["--set", "num_iterations=2", "--set", "env.action_mode=cartesian", "--out", str(out)]) == 0
+    policy = load_policy(out / "policy.pt")
+    assert policy.action_dim == 6 and dict(policy.obs_layout)["prev_action"] == 6
+    capsys.readouterr()
+    assert main(["evaluate", "--method", "hmamp", "--run", str(out), "--trials", "2", "--envs", "2"]) == 0
+    assert "hmamp: 2 trials" in capsys.readouterr().out

@@ -58,14 +58,11 @@ def eval_env_config(num_envs: int, clean: bool):
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from hmamp.eval import evaluate as ev
     from hmamp.fileio import write_json, write_text
-    from hmamp.sim.env import HammerEnv
 
     check_output_file(args.json, "--json")
     check_output_file(args.csv, "--csv")
     env_cfg = eval_env_config(min(args.envs, args.trials), args.clean)
-    layout = HammerEnv(dataclasses.replace(env_cfg, num_envs=1)).obs_layout
-    controller, source = ev.make_controller(args.method, layout, args.run, args.policy)
-    env_cfg = ev.with_policy_actions(env_cfg, controller)
+    controller, source, env_cfg = ev.setup_controller(args.method, env_cfg, args.run, args.policy)
     humans = ev.human_head_paths(args.motions, args.human_from)
     placements = ev.nail_placements(env_cfg, args.trials, args.seed)
     trials = ev.run_trials(controller, env_cfg, placements, args.seed, humans, desc=f"evaluate {args.method}")

@@ -10,7 +10,6 @@ built-in clip; RL-noAMP is the same run with ``--style-weight 0``) into ``--runs
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 from pathlib import Path
 
@@ -24,12 +23,9 @@ STYLE_WEIGHT = {"hmamp": None, "rl-noamp": 0.0}  # None: the preset's beta_s
 def evaluate_method(method: str, args: argparse.Namespace, humans, policy: str | None = None) -> dict:
     """Evaluate one method with the demo's settings; the ``hmamp evaluate --json`` document."""
     from hmamp.eval.commands import eval_env_config
-    from hmamp.sim.env import HammerEnv
 
     env_cfg = eval_env_config(min(args.envs, args.trials), args.clean)
-    layout = HammerEnv(dataclasses.replace(env_cfg, num_envs=1)).obs_layout
-    controller, source = ev.make_controller(method, layout, policy=policy)
-    env_cfg = ev.with_policy_actions(env_cfg, controller)
+    controller, source, env_cfg = ev.setup_controller(method, env_cfg, policy=policy)
     placements = ev.nail_placements(env_cfg, args.trials, args.seed)
     trials = ev.run_trials(controller, env_cfg, placements, args.seed, humans, desc=f"demo {method}")
     return ev.result_dict(method, source, args.seed, env_cfg, trials, humans)

@@ -134,7 +134,7 @@ def make_controller(method: str, env_obs_layout, run: str | None = None, policy:
     return PolicyController(load_policy_file(path, env_obs_layout)), str(path)
 
 
-ACTION_SETTINGS = ("action_mode", "action_scale", "relative_scale", "action_clip")
+ACTION_SETTINGS = ("action_mode", "action_scale", "relative_scale", "action_clip", "head_speed", "turn_rate", "null_gain")
 
 
 def with_policy_actions(env_cfg, controller):
@@ -144,6 +144,20 @@ def with_policy_actions(env_cfg, controller):
     trained = (getattr(policy, "config", None) or {}).get("env") or {}
     changes = {k: trained[k] for k in ACTION_SETTINGS if k in trained}
     return dataclasses.replace(env_cfg, **changes) if changes else env_cfg
+
+
+def setup_controller(method: str, env_cfg, run: str | None = None, policy: str | None = None):
+    """``(controller, source, env_cfg)``: :func:`make_controller`, with ``env_cfg`` given the
+    learned policy's action mapping and the policy refused if its observation layout differs."""
+    from hmamp.learn.checkpoint import check_layout
+    from hmamp.sim.env import HammerEnv
+
+    controller, source = make_controller(method, None, run, policy)
+    env_cfg = with_policy_actions(env_cfg, controller)
+    if isinstance(controller, PolicyController):
+        layout = HammerEnv(dataclasses.replace(env_cfg, num_envs=1)).obs_layout
+        check_layout(controller.policy.obs_layout, layout, source)
+    return controller, source, env_cfg
 
 
 def nail_placements(env_cfg, n: int, seed: int) -> np.ndarray:
@@ -266,7 +280,7 @@ def format_table(summaries: dict[str, dict[str, dict[str, float]]]) -> str:
 
 def env_summary(env_cfg) -> dict[str, Any]:
     """The evaluation environment's settings that matter for reading the numbers."""
-    keys = ("num_envs", "episode_steps", "control_dt", "timestep", "speed_limits", "randomize", "obs_noise", "action_mode")
+    keys = ("num_envs", "episode_steps", "control_dt", "timestep", "speed_limits", "randomize", "obs_noise") + ACTION_SETTINGS
     return {k: getattr(env_cfg, k) for k in keys if hasattr(env_cfg, k)}
 
 

@@ -48,6 +48,7 @@ from hmamp.errors import UserError
 from hmamp.sim import gen3
 from hmamp.sim.backend import MujocoBackend, PhysicsBackend
 from hmamp.sim.scene import BLOCK_HALF, KEYPOINT_SITES, NAIL_PROTRUSION, TABLE_Z, load_model
+from hmamp.sim.task_space import HeadJacobian, joint_velocities
 
 NAIL_HEAD_Z = TABLE_Z + 2 * BLOCK_HALF[2] + NAIL_PROTRUSION  # nail head height at depth 0, m
 
@@ -63,6 +64,11 @@ OBS_LAYOUT = (
     ("prev_action", 7),
     ("time", 1),  # step / episode_steps
 )
+
+
+def obs_layout(action_dim: int = 7) -> tuple[tuple[str, int], ...]:
+    """The observation layout for actions of ``action_dim`` (7 joint targets, 6 in cartesian mode)."""
+    return tuple((name, action_dim if name == "prev_action" else size) for name, size in OBS_LAYOUT)
 
 
 @dataclass
@@ -87,9 +93,15 @@ class EnvConfig:
     # relative_scale * a, a step from where the rate-limited reference stands, so a zero action
     # holds the pose: a reference start is kept instead of pulled home, and the policy commands
     # the motion (up to the speed limits) rather than a place the servo lags behind.
-    action_mode: Literal["absolute", "relative"] = "absolute"
+    # "cartesian": a (N, 6) is the head's velocity (head_speed m/s per unit, world frame) and the
+    # hammer's angular velocity (turn_rate rad/s per unit), turned into joint velocities of the
+    # reference by hmamp.sim.task_space: a straight strike is one constant action.
+    action_mode: Literal["absolute", "relative", "cartesian"] = "absolute"
     action_scale: float = 0.5  # rad per unit action, absolute mode
     relative_scale: float = 0.1  # rad per unit action, relative mode
+    head_speed: float = 1.0  # m/s per unit action, cartesian mode
+    turn_rate: float = 2.0  # rad/s per unit action, cartesian mode
+    null_gain: float = 1.0  # 1/s, cartesian mode: the arm's posture drifts back toward home
     action_clip: float = 10.0
     knock_force: float = 20.0  # N, peak head-nail force over the substeps that counts as a knock
     w_force: float = 1e5
@@ -127,7 +139,6 @@ class EnvConfig:
 class HammerEnv:
     """Batched hammering environments with per-env auto-reset. Arrays are float32 numpy."""
 
-    action_dim = 7
 
     def __init__(self, cfg: EnvConfig | None = None, seed: int = 0, backend: PhysicsBackend | None = None) -> None:
         self.cfg = cfg = cfg or EnvConfig()
@@ -138,16 +149,18 @@ class HammerEnv:
             raise UserError("control_dt must be a whole multiple of timestep", f"control_dt={cfg.control_dt}, timestep={cfg.timestep}")
         if cfg.gains not in ("tracking", "paper"):
             raise UserError(f"gains must be 'tracking' or 'paper', got {cfg.gains!r}", "gains")
-        if cfg.action_mode not in ("absolute", "relative"):
-            raise UserError(f"action_mode must be 'absolute' or 'relative', got {cfg.action_mode!r}", "action_mode")
+        if cfg.action_mode not in ("absolute", "relative", "cartesian"):
+            raise UserError(f"action_mode must be 'absolute', 'relative' or 'cartesian', got {cfg.action_mode!r}", "action_mode")
         self.nsub = int(round(nsub))
         model = load_model()
         model.opt.timestep = cfg.timestep
         self.model = model
         self.num_envs = n = cfg.num_envs
         self.backend = backend or MujocoBackend(model, n, cfg.threads)
-        self.obs_layout = OBS_LAYOUT
-        self.obs_dim = sum(s for _, s in OBS_LAYOUT)
+        self.action_dim = 6 if cfg.action_mode == "cartesian" else 7
+        self.obs_layout = obs_layout(self.action_dim)
+        self.obs_dim = sum(s for _, s in self.obs_layout)
+        self._head_jacobian = HeadJacobian(model) if cfg.action_mode == "cartesian" else None
         self.default_qpos = gen3.HOME_QPOS.astype(np.float32)
         self._home = gen3.HOME_QPOS.astype(np.float64)
 
@@ -183,7 +196,7 @@ class HammerEnv:
         self._ctrl[:, 7:] = 1.0 if cfg.speed_limits else 0.0  # brake + governor switch
         self._q_ref = np.tile(self._home, (n, 1))
         self._v_ref = np.zeros((n, 7))
-        self._prev_action = np.zeros((n, 7), np.float32)
+        self._prev_action = np.zeros((n, self.action_dim), np.float32)
         self._step = np.zeros(n, np.int64)
         self._return = np.zeros(n)
         self._nail_xy = np.zeros((n, 2))
@@ -311,10 +324,27 @@ class HammerEnv:
         self._v_ref[:] = v
         self._q_ref += v * dt
 
+    def _reference_velocity(self, qd: np.ndarray) -> None:
+        """Move q_ref at joint velocities ``qd`` (N, 7) rad/s for one control step. With speed
+        limits, the velocity and its change are each scaled down as a whole (per env) into the
+        limits, so the reference keeps the commanded direction in joint space, and with it the
+        head's direction of motion."""
+        dt = self.cfg.control_dt
+        if self.cfg.speed_limits:
+            qd = self._within_speed_limits(qd)
+            dv = qd - self._v_ref
+            over = (np.abs(dv) / (self._amax * dt)).max(axis=1, keepdims=True)
+            qd = self._v_ref + dv / np.maximum(over, 1.0)
+        q = np.clip(self._q_ref + qd * dt, self._q_lo, self._q_hi)
+        self._v_ref[:] = (q - self._q_ref) / dt
+        self._q_ref[:] = q
+
     def actions_for(self, q_target: np.ndarray) -> np.ndarray:
         """The actions (N, 7) whose joint targets are ``q_target`` (N, 7) rad this step: the
         inverse of the action mapping (``cfg.action_mode``), for planners that drive the env."""
         q_target = np.asarray(q_target, np.float64)
+        if self.cfg.action_mode == "cartesian":
+            raise ValueError("joint targets have no cartesian action: use action_mode 'absolute' or 'relative'")
         if self.cfg.action_mode == "relative":
             return ((q_target - self._q_ref) / self.cfg.relative_scale).astype(np.float32)
         return ((q_target - self._home) / self.cfg.action_scale).astype(np.float32)
@@ -323,11 +353,16 @@ class HammerEnv:
         a = self._check_actions(actions)
         cfg, be, n = self.cfg, self.backend, self.num_envs
         a_clip = np.clip(a, -cfg.action_clip, cfg.action_clip).astype(np.float64)
-        if cfg.action_mode == "relative":
-            q_des = np.clip(self._q_ref + cfg.relative_scale * a_clip, self._q_lo, self._q_hi)
+        if cfg.action_mode == "cartesian":
+            twist = np.concatenate([cfg.head_speed * a_clip[:, :3], cfg.turn_rate * a_clip[:, 3:]], axis=1)
+            qd = joint_velocities(self._head_jacobian(self._q_ref), twist, self._q_ref, self._home, cfg.null_gain)
+            self._reference_velocity(qd)
         else:
-            q_des = np.clip(self._home + cfg.action_scale * a_clip, self._q_lo, self._q_hi)
-        self._reference(q_des)
+            if cfg.action_mode == "relative":
+                q_des = self._q_ref + cfg.relative_scale * a_clip
+            else:
+                q_des = self._home + cfg.action_scale * a_clip
+            self._reference(np.clip(q_des, self._q_lo, self._q_hi))
         if cfg.speed_limits:
             # The servo set point integrates v_ref in MuJoCo; leading it by kd/kp*v_ref makes the
             # PD kp*(q_ref - q) + kd*(v_ref - qd): velocity feedforward without a second actuator.
