@@ -11,7 +11,8 @@ def run_strike(aim_offset=None):
     env.reset(nail_xy=np.array([[0.6, 0.0], [0.52, 0.12]]))
     actions = scripted_strike_actions(env, speed=0.3, aim_offset=aim_offset)
     res = {"success": np.zeros(2, bool), "failure": np.zeros(2, bool), "peak": np.zeros(2), "depth": np.zeros(2),
-           "impulse": np.zeros((2, 3)), "vmax_ratio": np.zeros(2), "force_reward": np.zeros(2)}
+           "impulse": np.zeros((2, 3)), "vmax_ratio": np.zeros(2), "force_reward": np.zeros(2),
+           "contacts": {k: np.zeros(2, bool) for k in ("self", "table", "block")}}
     done = np.zeros(2, bool)
     for a in actions:
         _, _, term, trunc, info = env.step(a)
@@ -24,6 +25,8 @@ def run_strike(aim_offset=None):
         res["force_reward"][live] = np.maximum(res["force_reward"][live], info["reward_terms"]["force"][live])
         for k in ("success", "failure"):
             res[k][live] |= info[k][live]
+        for k, hit in info["failure_contacts"].items():
+            res["contacts"][k][live] |= hit[live]
         done |= term | trunc
         if done.all():
             break
@@ -33,6 +36,7 @@ def run_strike(aim_offset=None):
 def test_scripted_strike_drives_the_nail():
     r = run_strike()
     assert r["success"].all() and not r["failure"].any()
+    assert not any(hit.any() for hit in r["contacts"].values())
     assert (r["peak"] > 100.0).all()  # N, far above the 20 N knock threshold
     assert (r["depth"] > 0.0).all()
     assert (r["impulse"][:, 2] < -0.3).all()  # N*s, downward on the nail
@@ -44,4 +48,5 @@ def test_strike_onto_table_fails():
     off = np.array([[0.0, 0.15, -0.07], [0.0, -0.15, -0.07]])  # aim at the table top beside the nail
     r = run_strike(aim_offset=off)
     assert r["failure"].all() and not r["success"].any()
+    assert r["contacts"]["table"].all() and not r["contacts"]["self"].any()  # the head on the table top
     assert (r["peak"] == 0.0).all()

@@ -347,6 +347,8 @@ class AMPRunner:
             ep["episode/success"] = float(bool(info.get("success", np.zeros(self.num_envs, bool))[i]))
             if "failure" in info:
                 ep["episode/failure"] = float(bool(info["failure"][i]))
+            for kind, hit in info.get("failure_contacts", {}).items():
+                ep[f"episode/failure_{kind}"] = float(bool(hit[i]))
             self._recent.append(ep)
             for v in self._ep_terms.values():
                 v[i] = 0.0

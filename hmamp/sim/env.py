@@ -53,6 +53,7 @@ from hmamp.sim.task_space import HeadJacobian, joint_velocities
 NAIL_HEAD_Z = TABLE_Z + 2 * BLOCK_HALF[2] + NAIL_PROTRUSION  # nail head height at depth 0, m
 
 REFERENCE_SPEED_FRACTION = 0.95  # the reference keeps 5 % below the limit: tracking overshoot room
+FAILURE_CONTACTS = ("self", "table", "block")  # robot-robot, robot or hammer on the world (table), on the nail block
 KEYPOINT_ROLES = ("pivot", "elbow", "wrist", "grasp", "handle", "mid", "head")
 OBS_LAYOUT = (
     ("head_pos", 3),
@@ -382,7 +383,8 @@ class HammerEnv:
         tau = sens[:, :, self._s_tau]
         energy = np.abs(tau * qvel[:, :, :7]).sum(axis=(1, 2)) * dt
         peak_qvel = np.abs(qvel[:, :, :7]).max(axis=1)
-        failed_contact = (sens[:, :, self._s_fail] > 0).any(axis=(1, 2))
+        contacts = (sens[:, :, self._s_fail] > 0).any(axis=1)  # (N, 3): self, world (table), block
+        failed_contact = contacts.any(axis=1)
         last = sens[:, -1]
         keypoints = np.stack([last[:, s] for s in self._s_kp], axis=1)
         head = keypoints[:, 6]
@@ -421,6 +423,8 @@ class HammerEnv:
             "reward_terms": terms,
             "success": success,
             "failure": failure,
+            # which contact ended a failed episode (several can in one step)
+            "failure_contacts": {k: contacts[:, i] & failure for i, k in enumerate(FAILURE_CONTACTS)},
             "keypoints": keypoints.astype(np.float32),
             "target": nail.astype(np.float32),
             "signals": {
