@@ -1,12 +1,15 @@
 """How a run's discriminator scores policies (not a test): the mean style reward of their rollouts.
 
-    python benchmarks/style_scores.py RUN POLICY.pt [POLICY.pt ...] [--episodes 32]
+    python benchmarks/style_scores.py RUN [POLICY.pt ...] [--episodes 32] [--scripted-rises 0 15 25]
 
 Loads the discriminator of ``RUN/checkpoint.pt`` and plays each policy from the home pose (no
 reference starts) on ``--episodes`` random nails, scoring every step's window as training does.
 Prints the mean style reward over reference windows, and per policy: knock rate, median knock
 step, mean style reward over the steps played, and the median head rise (m) above its start.
 Tells whether the style prior prefers one behaviour (a wind-up) to another (a straight push).
+``--scripted-rises N ...`` (runs with ``env.action_mode=cartesian``) also scores scripted strikes:
+the head rises (0.5 m/s up, 0.2 m/s back) for N control steps, then heads for the nail at
+1.5 m/s (the twist the env scales into the speed limits): N = 0 is a straight strike.
 """
 
 from __future__ import annotations
@@ -23,10 +26,23 @@ from hmamp.learn.runner import CHECKPOINT_FILE, CONFIG_FILE, AMPRunner, advance_
 from hmamp.sim.env import HammerEnv
 
 
-def score_policy(runner: AMPRunner, policy_path: Path, episodes: int, seed: int) -> dict[str, float]:
+def scripted_strike(rise_steps: int):
+    """A cartesian actor ``(obs, env, t) -> (N, 6)``: rise for ``rise_steps``, then strike."""
+    def act(obs: np.ndarray, env: HammerEnv, t: int) -> np.ndarray:
+        a = np.zeros((env.num_envs, 6))
+        if t < rise_steps:
+            a[:, 0], a[:, 2] = -0.2, 0.5
+        else:
+            to_nail = env.targets() - env.keypoints()[:, 6]
+            a[:, :3] = 1.5 * to_nail / np.linalg.norm(to_nail, axis=1, keepdims=True)
+        return a
+    return act
+
+
+def score(runner: AMPRunner, act, episodes: int, seed: int) -> dict[str, float]:
+    """Play ``act(obs, env, t)`` from home on ``episodes`` random nails; its knocks and style."""
     cfg = runner.cfg
-    policy = load_policy(policy_path, obs_layout=runner.obs_layout)
-    env = HammerEnv(dataclasses.replace(cfg.env, num_envs=episodes, start_pose_fraction=0.0), seed=seed)
+    env = HammerEnv(dataclasses.replace(cfg.env, num_envs=episodes, start_pose_fraction=0.0, start_near_nail=0.0), seed=seed)
     obs = env.reset(seed=seed)
     frame = runner.features(env.keypoints(), env.targets())
     window = fresh_windows(frame, cfg.amp.history)
@@ -36,7 +52,7 @@ def score_policy(runner: AMPRunner, policy_path: Path, episodes: int, seed: int)
     peak = head0.copy()
     styles = []
     for t in range(cfg.env.episode_steps):
-        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        obs, _, terminated, truncated, info = env.step(act(obs, env, t))
         window = advance_windows(window, runner.features(info["keypoints"], info["target"]))
         r_s, _ = runner.amp.style_reward(window)
         styles.append(np.where(alive, r_s.cpu().numpy(), np.nan))
@@ -54,16 +70,26 @@ def score_policy(runner: AMPRunner, policy_path: Path, episodes: int, seed: int)
     }
 
 
+def policy_actor(path: Path, runner: AMPRunner):
+    policy = load_policy(path, obs_layout=runner.obs_layout)
+    return lambda obs, env, t: policy.act(obs)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("run", type=Path, help="a run folder with config.yaml and checkpoint.pt")
-    p.add_argument("policies", type=Path, nargs="+")
+    p.add_argument("policies", type=Path, nargs="*")
+    p.add_argument("--scripted-rises", type=int, nargs="*", default=[], metavar="N",
+                   help="also score scripted cartesian strikes after N steps of rise")
     p.add_argument("--episodes", type=int, default=32)
     p.add_argument("--seed", type=int, default=1)
     args = p.parse_args(argv)
 
     cfg = load_config(args.run / CONFIG_FILE)
     cfg.env.start_pose_fraction = 0.0
+    if args.scripted_rises and cfg.env.action_mode != "cartesian":
+        print("hmamp: error: --scripted-rises needs a run with env.action_mode=cartesian", file=sys.stderr)
+        return 2
     runner = AMPRunner(cfg, None, progress=False)
     if runner.amp is None:
         print("hmamp: error: this run has no discriminator (style_weight 0)", file=sys.stderr)
@@ -72,9 +98,11 @@ def main(argv: list[str] | None = None) -> int:
     ref = runner.motion.sample(4096)[..., runner.feature_index]
     r_ref, _ = runner.amp.style_reward(ref)
     print(f"reference windows: mean style {float(r_ref.mean()):.3f}")
-    for path in args.policies:
-        s = score_policy(runner, path, args.episodes, args.seed)
-        print(f"{path}: knocks {s['knocks']:.2f}  median knock step {s['median_knock_step']:.1f}  "
+    actors = {str(path): policy_actor(path, runner) for path in args.policies}
+    actors.update({f"scripted strike after {n} steps of rise": scripted_strike(n) for n in args.scripted_rises})
+    for name, act in actors.items():
+        s = score(runner, act, args.episodes, args.seed)
+        print(f"{name}: knocks {s['knocks']:.2f}  median knock step {s['median_knock_step']:.1f}  "
               f"mean style {s['mean_style']:.3f}  median head rise {s['median_head_rise_m']:.3f} m")
     return 0
 
