@@ -318,6 +318,10 @@ def test_style_payout_knock_pays_the_whole_episode_style_at_the_knock_only():
     payout = 0.4 * 0.4 * sum(g**k for k in range(10))  # mean 0.4 over a whole 10-step episode
     expected = torch.tensor([[0.0, 0.0], [payout, 0.0], [0.0, 0.0], [0.0, 0.0]])
     torch.testing.assert_close(runner.alg.storage.rewards.squeeze(-1), expected, rtol=1e-5, atol=1e-6)
+    # inside a strike time budget the payout is not discounted by the knock's step, as the force term
+    runner.cfg.env.force_budget_steps = 3
+    _knock_in_env0_at_step4(runner)
+    torch.testing.assert_close(runner.alg.storage.rewards[1, 0, 0], torch.tensor(payout * g**-3), rtol=1e-5, atol=1e-6)
 
 
 def test_recorded_windows_carry_their_episode_start_padding():

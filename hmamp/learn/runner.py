@@ -251,7 +251,9 @@ class AMPRunner:
         ``knock_style_bonus`` adds ``beta * m * sum_{k=1..R} gamma^k`` at a success, R = steps left
         (``failure_style_bonus``: at a failure);
         ``style_payout = "knock"`` adds ``beta * m * sum_{k=0..L-1} gamma^k`` at a success, L = the
-        episode's step limit (the whole episode's style, paid at once)."""
+        episode's step limit (the whole episode's style, paid at once), times the knock's time
+        budget ``gamma^-min(t, env.force_budget_steps)`` as the force term: otherwise discounting
+        the payout by the knock's step would cancel what a longer, more human-like swing earns."""
         cfg = self.cfg
         g, weight, gamma = cfg.knock_style_gate, self.goal_weight_now(), cfg.ppo.gamma
         factors = []
@@ -272,7 +274,8 @@ class AMPRunner:
                 paid = success * cfg.knock_style_bonus + failure * cfg.failure_style_bonus
                 extra = extra + paid * beta * mean * gamma * (1.0 - gamma**left) / (1.0 - gamma)
             if cfg.style_payout == "knock":
-                extra = extra + success * beta * mean * (1.0 - gamma**cfg.env.episode_steps) / (1.0 - gamma)
+                budget = torch.from_numpy(gamma ** -np.minimum(episode_step[t], cfg.env.force_budget_steps)).float()
+                extra = extra + success * beta * mean * budget * (1.0 - gamma**cfg.env.episode_steps) / (1.0 - gamma)
             self.alg.storage.rewards[t] += (self.reward_scale * extra).reshape(-1, 1).to(self.device)
             ended = torch.from_numpy(done)
             self._style_sum[ended] = 0.0
