@@ -115,8 +115,9 @@ class TrainConfig:
     failure_style_bonus: bool = False
     # "step": the style reward is paid every step (SPEC 3). "knock": it is judged every step but
     # paid only at a knock, as beta * (the episode's mean style) * sum_{k<L} gamma^k (L the step
-    # limit): a held wind-up then earns nothing, and a human-like swing makes the knock worth more
-    # than a straight push, by as much as a whole episode of style reward.
+    # limit), inside env.force_budget_steps undiscounted like the force term: a held wind-up then
+    # earns nothing, and a human-like swing makes the knock worth more than a straight push, by as
+    # much as a whole episode of style reward.
     style_payout: str = "step"
     reward_dt_scale: bool = False  # multiply the mixed reward by the control period (legged_gym)
     motions: list[str] = field(default_factory=list)  # clip files or folders; [] = the built-in clip
