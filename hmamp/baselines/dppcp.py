@@ -9,7 +9,7 @@ squares on ``mj_jacSite``, position and the full orientation: face down, hammer 
 strike plane; nullspace pulled toward the home pose) turns the path into joint angles on a
 private ``MjData``.  Each segment is timed as fast as the Gen3's joint speed limits allow, and
 the known delays of the environment's joint controller are planned out (:func:`joint_targets`).
-The targets go out as actions (``HammerEnv.actions_for``, either action mode) through the same
+The targets go out as actions (``HammerEnv.actions_for``, either joint mapping) through the same
 ``HammerEnv.step`` (same PD, torque and speed limits) as the learned policies.
 """
 
@@ -21,7 +21,6 @@ import mujoco
 import numpy as np
 
 from hmamp.sim import gen3
-
 
 
 @dataclass

@@ -2,7 +2,9 @@
 
 Control (SPEC 5): the policy's action ``a`` (N, 7) gives joint targets
 ``q_des = default + 0.5 * a`` (clipped to the joint ranges), or with ``action_mode="relative"``
-``q_des = q_ref + 0.1 * a`` (a step from the current reference, below). A joint PD servo in MuJoCo
+``q_des = q_ref + 0.1 * a`` (a step from the current reference, below); with
+``action_mode="cartesian"`` ``a`` (N, 6) is the head's twist, which moves the reference at the
+joint velocities of :mod:`hmamp.sim.task_space`. A joint PD servo in MuJoCo
 (``kp*(q_ref - q) - kd*qd``, gravity compensation added, total clamped to 39/9 N*m) runs at every
 0.002 s substep; the policy acts at 50 Hz (10 substeps).
 
@@ -53,7 +55,7 @@ from hmamp.sim.task_space import HeadJacobian, joint_velocities
 NAIL_HEAD_Z = TABLE_Z + 2 * BLOCK_HALF[2] + NAIL_PROTRUSION  # nail head height at depth 0, m
 
 REFERENCE_SPEED_FRACTION = 0.95  # the reference keeps 5 % below the limit: tracking overshoot room
-FAILURE_CONTACTS = ("self", "table", "block")  # robot-robot, robot or hammer on the world (table), on the nail block
+FAILURE_CONTACTS = ("self", "table", "block")  # the arm on its base; arm or hammer on the table; on the nail block
 KEYPOINT_ROLES = ("pivot", "elbow", "wrist", "grasp", "handle", "mid", "head")
 OBS_LAYOUT = (
     ("head_pos", 3),
@@ -139,7 +141,6 @@ class EnvConfig:
 
 class HammerEnv:
     """Batched hammering environments with per-env auto-reset. Arrays are float32 numpy."""
-
 
     def __init__(self, cfg: EnvConfig | None = None, seed: int = 0, backend: PhysicsBackend | None = None) -> None:
         self.cfg = cfg = cfg or EnvConfig()
@@ -383,7 +384,7 @@ class HammerEnv:
         tau = sens[:, :, self._s_tau]
         energy = np.abs(tau * qvel[:, :, :7]).sum(axis=(1, 2)) * dt
         peak_qvel = np.abs(qvel[:, :, :7]).max(axis=1)
-        contacts = (sens[:, :, self._s_fail] > 0).any(axis=1)  # (N, 3): self, world (table), block
+        contacts = (sens[:, :, self._s_fail] > 0).any(axis=1)  # (N, 3) in FAILURE_CONTACTS order
         failed_contact = contacts.any(axis=1)
         last = sens[:, -1]
         keypoints = np.stack([last[:, s] for s in self._s_kp], axis=1)
