@@ -140,36 +140,29 @@ FORCE_SCALE = 500.0  # N, F_d of the cpu recipe (SPEC: 100 N, which every knock 
 def _cpu() -> TrainConfig:
     """The tuned CPU recipe (measured in the time-to-skill benchmark). Versus the paper:
 
-    * the action is the hammer head's twist (env.action_mode = "cartesian"), not joint targets:
-      a straight strike, or a rise and then a strike, is a simple action sequence, and the
-      exploration noise is correlated over control steps (ppo.noise_correlation = 0.9) so that
-      it moves the head somewhere instead of jittering in place;
     * the goal reward rebalanced (SPEC 3): the knock pays w_force = 200 (not 1e5, whose 1e5-scale
       returns stall the critic) times min(F / F_d, 1) with F_d = FORCE_SCALE, so a harder blow
       pays more; the dense distance term w_distance = 1 keeps the force term 200x above it
-      (hovering must not pay); a knock inside the first 100 steps (2 s) is paid gamma**-t, so a
-      backswing costs no discounting;
-    * the style is judged every step and paid at the knock (style_payout = "knock", beta_s = 4:
-      the episode's mean style times a whole episode's worth): a held wind-up earns nothing, and
-      the more human-like the whole motion to the knock, the more the knock pays;
-    * the discriminator sees where the head is relative to the nail over 0.8 s (amp.features =
-      "head", amp.history = 40), on the human clips from where their wind-up passes the arm's
-      start height (amp.upswing_height = 0.275 m), played 3x slower (amp.time_scale = 3, the
-      arm's speed limits); it is kept from saturating by a strong gradient penalty (40), a low
-      learning rate (2e-5) and one update per iteration;
+      (hovering must not pay), and the knock outweighs the style reward of a whole episode (an
+      alive bonus of at most 0.4 per step); a knock inside the first 50 steps (1 s) is paid
+      gamma**-t, so a backswing costs no discounting;
+    * the discriminator sees the tool and where the head is relative to the nail
+      (amp.features = "swing"): with it the style reward guides the head to the nail from the
+      first iteration (on directions alone, or on all 14 arm directions, it lifted the hammer
+      away and no knock was found unless the style was ramped in after the task);
+    * it is kept from saturating (D -> -1 on the policy, r_s -> 0) by a strong gradient
+      penalty (40), a low learning rate (2e-5) and one update per iteration;
     * 30 % of the episodes start at rest in a pose along the human clips' swing (reference
-      state initialisation).
+      state initialisation), so raised, wound-up states are met from the first iteration.
 
-    Measured: knocks in 81-92 % of the trials after 2 minutes and 98-100 % after 4 (three runs,
-    two seeds), straight down: no recipe here yet turns the knock into a swing (README).
+    Measured limits: a stronger style term (goal 0.3, style 1.0) makes the arm wind up like the
+    clips, but then it holds the wind-up (the style reward is paid per step alive) and stops
+    knocking; this recipe knocks, straight down. See the README.
     """
     cfg = TrainConfig(num_iterations=1000, env=EnvConfig(num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE,
-                                                          force_budget_steps=100, start_pose_fraction=0.3,
-                                                          action_mode="cartesian"))
-    cfg.ppo.noise_correlation = 0.9
+                                                          force_budget_steps=50, start_pose_fraction=0.3))
     cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 40.0, 2e-5, 1
-    cfg.amp.features, cfg.amp.history, cfg.amp.upswing_height, cfg.amp.time_scale = "head", 40, 0.275, 3.0
-    cfg.style_payout, cfg.style_weight = "knock", 4.0
+    cfg.amp.features = "swing"
     return cfg
 
 
