@@ -19,6 +19,7 @@ import numpy as np
 
 from hmamp.sim import gen3
 from hmamp.sim.scripted import solve_ik
+from hmamp.sim.task_space import HeadJacobian, joint_velocities
 
 MAX_POSITION_ERROR = 0.02  # m: reference frames the arm cannot reach closer than this are dropped
 
@@ -55,21 +56,14 @@ def tool_pitch(tool_axis: np.ndarray) -> np.ndarray:
     return np.arctan2(tool_axis[..., 2], tool_axis[..., 0])
 
 
-def joint_velocity(model: mujoco.MjModel, data: mujoco.MjData, q: np.ndarray, head_velocity: np.ndarray,
-                   pitch_rate: float) -> np.ndarray:
+def joint_velocity(jacobian: HeadJacobian, q: np.ndarray, head_velocity: np.ndarray, pitch_rate: float) -> np.ndarray:
     """Joint velocities (7,) rad/s that move the head at ``head_velocity (3,)`` m/s and pitch the
     hammer at ``pitch_rate`` rad/s (:func:`tool_pitch`, strike plane = the world x-z plane), at
     joint angles ``q``: the minimum-norm (damped least squares) solution for the head's 6-D twist,
     with no roll or yaw rate of the hammer."""
-    sid = model.site("head").id
-    data.qpos[:7] = q
-    mujoco.mj_kinematics(model, data)
-    mujoco.mj_comPos(model, data)
-    jp, jr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
-    mujoco.mj_jacSite(model, data, jp, jr, sid)
-    jac = np.vstack([jp[:, :7], jr[:, :7]])
     twist = np.concatenate([head_velocity, [0.0, -pitch_rate, 0.0]])  # pitching up turns about -y
-    return jac.T @ np.linalg.solve(jac @ jac.T + 1e-6 * np.eye(6), twist)
+    q = np.asarray(q, np.float64)[None]
+    return joint_velocities(jacobian(q), twist[None], q, q, null_gain=0.0, damping=1e-6)[0]
 
 
 def reference_start_poses(model: mujoco.MjModel, head_offsets: np.ndarray, pitches: np.ndarray,
@@ -112,6 +106,7 @@ def reference_start_poses(model: mujoco.MjModel, head_offsets: np.ndarray, pitch
     velocities = None
     if head_velocities is not None:
         rates = np.zeros(len(head_offsets)) if pitch_rates is None else np.asarray(pitch_rates, np.float64)
-        velocities = np.array([[joint_velocity(model, data, poses[i, m], head_velocities[m], rates[m]) for m in keep]
+        jacobian = HeadJacobian(model)
+        velocities = np.array([[joint_velocity(jacobian, poses[i, m], head_velocities[m], rates[m]) for m in keep]
                                for i in range(len(radii))]).reshape(len(radii), len(keep), 7)
     return StartPoses(radii, poses[:, keep], keep, yaw_sign, velocities)

@@ -43,12 +43,12 @@ class HeadJacobian:
 
 
 def joint_velocities(jac: np.ndarray, twist: np.ndarray, q: np.ndarray, q_home: np.ndarray,
-                     null_gain: float) -> np.ndarray:
+                     null_gain: float, damping: float = DAMPING) -> np.ndarray:
     """Joint velocities ``(N, 7)`` rad/s giving ``twist (N, 6)`` (m/s, rad/s) at Jacobians
     ``jac (N, 6, 7)``, plus ``null_gain`` (1/s) times the way home ``q_home - q`` projected
     into the null space (it changes the arm's posture, not the head's motion)."""
     jt = np.swapaxes(jac, 1, 2)
-    jjt = jac @ jt + DAMPING * np.eye(6)
+    jjt = jac @ jt + damping * np.eye(6)
     pinv = jt @ np.linalg.inv(jjt)  # (N, 7, 6)
     qd = (pinv @ twist[:, :, None])[:, :, 0]
     home = null_gain * (q_home - q)
