@@ -376,3 +376,14 @@ def test_a_cartesian_run_trains_and_its_policy_evaluates_with_six_actions(tmp_pa
     capsys.readouterr()
     assert main(["evaluate", "--method", "hmamp", "--run", str(out), "--trials", "2", "--envs", "2"]) == 0
     assert "hmamp: 2 trials" in capsys.readouterr().out
+
+
+def test_loading_a_policy_leaves_the_global_random_stream_alone(tmp_path):
+    """The time-to-skill benchmark loads the exported policy mid-run: training must go on as without."""
+    runner = AMPRunner(tiny_config(), None, progress=False)
+    runner.export(tmp_path / "policy.pt")
+    torch.manual_seed(123)
+    want = torch.rand(3)
+    torch.manual_seed(123)
+    load_policy(tmp_path / "policy.pt", obs_layout=runner.env.obs_layout)
+    torch.testing.assert_close(torch.rand(3), want)

@@ -41,7 +41,10 @@ class Policy:
             self.hidden_dims = [int(h) for h in data["hidden_dims"]]
             self.activation = str(data["activation"])
             self.config: dict[str, Any] = dict(data.get("config") or {})
-            self.mlp = MLP(self.obs_dim, self.action_dim, self.hidden_dims, self.activation)
+            # building the MLP initialises weights from torch's global RNG; loading a policy must not
+            # move a training run's random stream (the time-to-skill benchmark loads one mid-run)
+            with torch.random.fork_rng(devices=[]):
+                self.mlp = MLP(self.obs_dim, self.action_dim, self.hidden_dims, self.activation)
             self.mlp.load_state_dict(data["mlp"])
             self.obs_mean = data["obs_mean"].float().reshape(1, -1)
             self.obs_std = data["obs_std"].float().reshape(1, -1)
