@@ -117,7 +117,8 @@ class TrainConfig:
     # paid only at a knock, as beta * (the episode's mean style) * sum_{k<L} gamma^k (L the step
     # limit), inside env.force_budget_steps undiscounted like the force term: a held wind-up then
     # earns nothing, and a human-like swing makes the knock worth more than a straight push, by as
-    # much as a whole episode of style reward.
+    # much as a whole episode of style reward. "potential": the same payout, credited step by step
+    # as the swing earns it (potential-based shaping; the same best policy, shorter credit paths).
     style_payout: str = "step"
     reward_dt_scale: bool = False  # multiply the mixed reward by the control period (legged_gym)
     motions: list[str] = field(default_factory=list)  # clip files or folders; [] = the built-in clip
@@ -204,7 +205,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.stage2_start >= 0, "stage2_start", "must be >= 0"),
         (cfg.style_steps >= 0, "style_steps", "must be >= 0"),
         (0.0 <= cfg.knock_style_gate <= 1.0, "knock_style_gate", "must be in [0, 1]"),
-        (cfg.style_payout in ("step", "knock"), "style_payout", "must be 'step' or 'knock'"),
+        (cfg.style_payout in ("step", "knock", "potential"), "style_payout", "must be 'step', 'knock' or 'potential'"),
         (cfg.stage2_goal_weight >= 0 and cfg.stage2_style_weight >= 0, "stage2_goal_weight", "weights must be >= 0"),
         (cfg.amp.features in ("all", "tool", "swing", "head"), "amp.features", "must be 'all', 'tool', 'swing' or 'head'"),
         (0.0 <= cfg.env.start_pose_fraction <= 1.0, "env.start_pose_fraction", "must be in [0, 1]"),
