@@ -120,6 +120,14 @@ class TrainConfig:
     # much as a whole episode of style reward. "potential": the same payout, credited step by step
     # as the swing earns it (potential-based shaping; the same best policy, shorter credit paths).
     style_payout: str = "step"
+    # Behaviour-cloning warm start (hmamp.learn.warm_start; cartesian actions only): before the
+    # first iteration the actor is fitted in bc_steps Adam steps (0 = off) to a Cartesian tracker
+    # of the reference clips' head paths, bc_episodes episodes of it from the home pose.
+    bc_steps: int = 0
+    bc_episodes: int = 256
+    bc_learning_rate: float = 1e-3
+    bc_gain: float = 5.0  # 1/s, the tracker's position gain
+    bc_fade_steps: int = 20  # control steps over which the start's offset from the clip fades
     reward_dt_scale: bool = False  # multiply the mixed reward by the control period (legged_gym)
     motions: list[str] = field(default_factory=list)  # clip files or folders; [] = the built-in clip
     device: str = "cpu"  # torch device of the networks: "cpu", "cuda", "auto"
@@ -213,6 +221,9 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.env.relative_scale > 0, "env.relative_scale", "must be > 0 (rad)"),
         (cfg.env.head_speed > 0 and cfg.env.turn_rate > 0, "env.head_speed", "head_speed and turn_rate must be > 0"),
         (cfg.env.null_gain >= 0, "env.null_gain", "must be >= 0 (1/s)"),
+        (cfg.bc_steps >= 0 and cfg.bc_episodes >= 1, "bc_steps", "bc_steps must be >= 0 and bc_episodes >= 1"),
+        (cfg.bc_steps == 0 or cfg.env.action_mode == "cartesian", "bc_steps", "the warm start needs env.action_mode=cartesian"),
+        (cfg.bc_learning_rate > 0 and cfg.bc_gain >= 0, "bc_learning_rate", "bc_learning_rate must be > 0 and bc_gain >= 0"),
         (cfg.style_ramp_iterations >= 0, "style_ramp_iterations", "must be >= 0"),
         (cfg.amp.replay_size >= 1, "amp.replay_size", "must be >= 1"),
         (cfg.amp.batch_size >= 1, "amp.batch_size", "must be >= 1"),

@@ -42,6 +42,7 @@ from hmamp.learn.config import TrainConfig, validate
 from hmamp.learn.exploration import CorrelatedGaussianDistribution
 from hmamp.learn.policy import export_policy
 from hmamp.learn.reference_starts import motion_start_poses
+from hmamp.learn.warm_start import warm_start
 from hmamp.motion.clip import reference_clips
 from hmamp.motion.dataset import MotionDataset
 from hmamp.motion.features import FEATURE_DIM, amp_features
@@ -390,7 +391,9 @@ class AMPRunner:
     def step(self) -> dict[str, float]:
         """One full iteration; returns its scalars (also logged when a run folder is set)."""
         t0 = time.perf_counter()
+        warm = warm_start(self) if self.iteration == 0 and self.cfg.bc_steps > 0 else {}
         stats = self.collect()
+        stats.update(warm)
         t1 = time.perf_counter()
         stats.update(self.update())
         dt = time.perf_counter() - t0

@@ -1,0 +1,132 @@
+"""Behaviour-cloning warm start: the actor first imitates the reference clips, tracked in the sim.
+
+PPO alone does not find the human swing in minutes: the straight strike is found first, and a
+rise of 25 consistent steps away from the nail before the strike is too rare a draw of the
+exploration noise for the style reward to pull the policy onto it. So before the first
+iteration the arm tracks the reference clips' hammer-head paths (relative to each episode's
+nail, slowed down as the discriminator's reference, ``amp.time_scale``) with a Cartesian
+velocity controller, and the actor is fitted to those actions (DeepMimic / AMP-style motion
+data used twice: as the start of the policy and as the style prior that keeps it human-like).
+
+Cartesian actions only (``env.action_mode = "cartesian"``): the tracker commands the head's
+velocity, which is exactly that action.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from hmamp.motion.clip import reference_clips
+from hmamp.motion.dataset import clip_features
+from hmamp.sim.env import HammerEnv
+
+HEAD = slice(14, 17)  # amp_features columns: head minus target, m
+
+
+class ClipTracker:
+    """Cartesian actions that make the hammer head follow a reference clip's path to the nail.
+
+    Each episode draws one clip. The head's command at episode step ``t`` is the clip's velocity
+    at frame ``t`` plus ``gain * (path(t) - head)``; the start's offset from the clip's first frame
+    fades out over ``fade_steps``; past the clip's last frame the head goes on at the clip's final
+    speed straight at the nail. The hammer's orientation is held (angular velocity 0).
+
+    Args:
+        paths: per clip, ``(L, 3)`` head minus target, m, one frame per control step.
+        num_envs: episodes tracked at once.  control_dt: s.  gain: 1/s.  fade_steps: control steps.
+    """
+
+    def __init__(self, paths: list[np.ndarray], num_envs: int, control_dt: float, gain: float = 5.0,
+                 fade_steps: int = 20) -> None:
+        self.lengths = np.array([len(p) for p in paths])
+        longest = int(self.lengths.max())
+        self.paths = np.stack([np.concatenate([p, np.repeat(p[-1:], longest - len(p), 0)]) for p in paths])
+        self.velocity = np.diff(self.paths, axis=1, append=self.paths[:, -1:]) / control_dt
+        last = self.paths[np.arange(len(paths)), self.lengths - 1] - self.paths[np.arange(len(paths)), self.lengths - 2]
+        self.final_speed = np.linalg.norm(last, axis=1) / control_dt  # m/s
+        self.gain, self.fade_steps = float(gain), max(int(fade_steps), 1)
+        self.clip = np.zeros(num_envs, np.int64)  # each env's clip this episode
+        self.offset = np.zeros((num_envs, 3))  # m, its start's head offset from the clip's first frame
+
+    def start(self, env: HammerEnv, mask: np.ndarray, rng: np.random.Generator) -> None:
+        """Draw a clip for the episodes of ``mask`` that start now, and note their start offsets."""
+        self.clip[mask] = rng.integers(len(self.lengths), size=int(mask.sum()))
+        head_to_target = env.keypoints()[mask, 6] - env.targets()[mask]
+        self.offset[mask] = head_to_target - self.paths[self.clip[mask], 0]
+
+    def actions(self, env: HammerEnv) -> np.ndarray:
+        """``(N, 6)`` cartesian actions for the envs' current episode steps."""
+        t, c = env.episode_step, self.clip
+        k = np.minimum(t, self.lengths[c] - 1)
+        fade = np.clip(1.0 - t / self.fade_steps, 0.0, 1.0)[:, None]
+        head, target = env.keypoints()[:, 6], env.targets()
+        wanted = target + self.paths[c, k] + fade * self.offset
+        v = self.velocity[c, k] - (t < self.fade_steps)[:, None] * self.offset / self.fade_steps
+        v = v + self.gain * (wanted - head)
+        to_nail = target - head
+        finish = self.final_speed[c, None] * to_nail / np.maximum(np.linalg.norm(to_nail, axis=1, keepdims=True), 1e-6)
+        v = np.where((t >= self.lengths[c] - 1)[:, None], finish, v)
+        a = np.zeros((env.num_envs, 6))
+        a[:, :3] = v / env.cfg.head_speed
+        return a
+
+
+def clip_head_paths(motions: list[str], upswing_height: float, frame_dt: float) -> list[np.ndarray]:
+    """The reference clips' head paths (head minus target, m), one frame every ``frame_dt`` s of clip time."""
+    return [clip_features(c, frame_dt)[:, HEAD] for c in reference_clips(motions, upswing_height)]
+
+
+def demonstrations(env: HammerEnv, tracker: ClipTracker, episodes: int, seed: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """Run ``tracker`` until ``episodes`` episodes have ended; the observations ``(M, obs_dim)``,
+    the actions ``(M, 6)`` and the fraction of episodes that knocked."""
+    rng = np.random.default_rng(seed)
+    obs = env.reset(seed=seed)
+    tracker.start(env, np.ones(env.num_envs, bool), rng)
+    all_obs, all_act, ended, knocked = [], [], 0, 0
+    while ended < episodes:
+        a = tracker.actions(env)
+        all_obs.append(obs)
+        all_act.append(a)
+        obs, _, terminated, truncated, info = env.step(a)
+        done = terminated | truncated
+        ended += int(done.sum())
+        knocked += int(info["success"].sum())
+        if done.any():
+            tracker.start(env, done, rng)
+    return np.concatenate(all_obs), np.concatenate(all_act).astype(np.float32), knocked / max(ended, 1)
+
+
+def behaviour_clone(actor, obs: np.ndarray, actions: np.ndarray, steps: int, learning_rate: float,
+                    batch_size: int = 1024, seed: int = 0) -> float:
+    """Fit the actor's mean action to ``actions`` (MSE, Adam); its observation normaliser first
+    takes the demonstrations' statistics. Returns the last batch's loss."""
+    x, y = torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(actions)
+    actor.update_normalization(TensorDict({"policy": x}, batch_size=[len(x)]))
+    params = [p for name, p in actor.named_parameters() if "std" not in name]
+    opt = torch.optim.Adam(params, lr=learning_rate)
+    g = torch.Generator().manual_seed(seed)
+    loss = torch.tensor(float("nan"))
+    for _ in range(steps):
+        idx = torch.randint(len(x), (min(batch_size, len(x)),), generator=g)
+        mean = actor(TensorDict({"policy": x[idx]}, batch_size=[len(idx)]))
+        loss = torch.nn.functional.mse_loss(mean, y[idx])
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return float(loss.detach())
+
+
+def warm_start(runner) -> dict[str, float]:
+    """Clone the clip tracker into ``runner``'s actor (``TrainConfig.bc_*``, cartesian actions); its figures."""
+    cfg = runner.cfg
+    env_cfg = dataclasses.replace(runner.env.cfg, start_pose_fraction=0.0, start_near_nail=0.0)
+    env = HammerEnv(env_cfg, seed=cfg.seed + 1)
+    paths = clip_head_paths(cfg.motions, cfg.amp.upswing_height, cfg.env.control_dt / cfg.amp.time_scale)
+    tracker = ClipTracker(paths, env.num_envs, cfg.env.control_dt, cfg.bc_gain, cfg.bc_fade_steps)
+    obs, actions, knocks = demonstrations(env, tracker, cfg.bc_episodes, cfg.seed + 1)
+    loss = behaviour_clone(runner.alg.actor, obs, actions, cfg.bc_steps, cfg.bc_learning_rate, seed=cfg.seed)
+    return {"bc/demo_knocks": knocks, "bc/demo_steps": float(len(obs)), "bc/loss": loss}
