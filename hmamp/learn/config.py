@@ -128,6 +128,7 @@ class TrainConfig:
     bc_learning_rate: float = 1e-3
     bc_gain: float = 5.0  # 1/s, the tracker's position gain
     bc_fade_steps: int = 20  # control steps over which the start's offset from the clip fades
+    bc_noise: float = 0.3  # std of the noise on the demonstrations' executed actions (action units)
     reward_dt_scale: bool = False  # multiply the mixed reward by the control period (legged_gym)
     motions: list[str] = field(default_factory=list)  # clip files or folders; [] = the built-in clip
     device: str = "cpu"  # torch device of the networks: "cpu", "cuda", "auto"
@@ -223,7 +224,8 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.env.null_gain >= 0, "env.null_gain", "must be >= 0 (1/s)"),
         (cfg.bc_steps >= 0 and cfg.bc_episodes >= 1, "bc_steps", "bc_steps must be >= 0 and bc_episodes >= 1"),
         (cfg.bc_steps == 0 or cfg.env.action_mode == "cartesian", "bc_steps", "the warm start needs env.action_mode=cartesian"),
-        (cfg.bc_learning_rate > 0 and cfg.bc_gain >= 0, "bc_learning_rate", "bc_learning_rate must be > 0 and bc_gain >= 0"),
+        (cfg.bc_learning_rate > 0 and cfg.bc_gain >= 0 and cfg.bc_noise >= 0, "bc_learning_rate",
+         "bc_learning_rate must be > 0, bc_gain and bc_noise >= 0"),
         (cfg.style_ramp_iterations >= 0, "style_ramp_iterations", "must be >= 0"),
         (cfg.amp.replay_size >= 1, "amp.replay_size", "must be >= 1"),
         (cfg.amp.batch_size >= 1, "amp.batch_size", "must be >= 1"),

@@ -80,18 +80,26 @@ def clip_head_paths(motions: list[str], upswing_height: float, frame_dt: float) 
     return [clip_features(c, frame_dt)[:, HEAD] for c in reference_clips(motions, upswing_height)]
 
 
-def demonstrations(env: HammerEnv, tracker: ClipTracker, episodes: int, seed: int) -> tuple[np.ndarray, np.ndarray, float]:
+def demonstrations(env: HammerEnv, tracker: ClipTracker, episodes: int, seed: int, noise: float = 0.0,
+                   correlation: float = 0.0) -> tuple[np.ndarray, np.ndarray, float]:
     """Run ``tracker`` until ``episodes`` episodes have ended; the observations ``(M, obs_dim)``,
-    the actions ``(M, 6)`` and the fraction of episodes that knocked."""
+    the tracker's actions ``(M, 6)`` and the fraction of episodes that knocked.
+
+    The arm executes the actions plus AR(1) noise of std ``noise`` (action units; ``correlation``
+    from step to step) while the tracker's own actions are recorded (DART, Laskey et al., 2017):
+    the demonstrations then also show how to come back to the path, which a clone needs, since its
+    small errors take it off the tracker's states."""
     rng = np.random.default_rng(seed)
     obs = env.reset(seed=seed)
     tracker.start(env, np.ones(env.num_envs, bool), rng)
     all_obs, all_act, ended, knocked = [], [], 0, 0
+    drift = rng.standard_normal((env.num_envs, 6))
     while ended < episodes:
         a = tracker.actions(env)
         all_obs.append(obs)
         all_act.append(a)
-        obs, _, terminated, truncated, info = env.step(a)
+        drift = correlation * drift + np.sqrt(1.0 - correlation**2) * rng.standard_normal(drift.shape)
+        obs, _, terminated, truncated, info = env.step(a + noise * drift)
         done = terminated | truncated
         ended += int(done.sum())
         knocked += int(info["success"].sum())
@@ -127,6 +135,7 @@ def warm_start(runner) -> dict[str, float]:
     env = HammerEnv(env_cfg, seed=cfg.seed + 1)
     paths = clip_head_paths(cfg.motions, cfg.amp.upswing_height, cfg.env.control_dt / cfg.amp.time_scale)
     tracker = ClipTracker(paths, env.num_envs, cfg.env.control_dt, cfg.bc_gain, cfg.bc_fade_steps)
-    obs, actions, knocks = demonstrations(env, tracker, cfg.bc_episodes, cfg.seed + 1)
+    obs, actions, knocks = demonstrations(env, tracker, cfg.bc_episodes, cfg.seed + 1, cfg.bc_noise,
+                                          cfg.ppo.noise_correlation)
     loss = behaviour_clone(runner.alg.actor, obs, actions, cfg.bc_steps, cfg.bc_learning_rate, seed=cfg.seed)
     return {"bc/demo_knocks": knocks, "bc/demo_steps": float(len(obs)), "bc/loss": loss}

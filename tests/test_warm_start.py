@@ -1,0 +1,70 @@
+"""Behaviour-cloning warm start: the clip tracker swings and knocks in the real sim, and the
+actor fitted to it reproduces its actions."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+
+from hmamp import config as config_io
+from hmamp.errors import UserError
+from hmamp.learn.config import preset
+from hmamp.learn.runner import AMPRunner
+from hmamp.learn.warm_start import ClipTracker, behaviour_clone, clip_head_paths, demonstrations
+from hmamp.sim.env import EnvConfig, HammerEnv
+
+TINY = ["num_steps_per_env=4", "ppo.num_learning_epochs=1", "ppo.num_mini_batches=2", "amp.batch_size=64",
+        "amp.num_updates=1", "amp.replay_size=2000", "torch_threads=1", "num_iterations=2"]
+CARTESIAN = ["env.action_mode=cartesian", "amp.upswing_height=0.275", "amp.time_scale=3"]
+
+
+def tracker_env(n: int) -> tuple[HammerEnv, ClipTracker]:
+    env = HammerEnv(EnvConfig(num_envs=n, action_mode="cartesian", obs_noise=False, randomize=False), seed=3)
+    paths = clip_head_paths([], 0.275, env.cfg.control_dt / 3.0)  # the built-in clip, slowed 3x
+    return env, ClipTracker(paths, n, env.cfg.control_dt)
+
+
+def test_the_clip_tracker_winds_up_and_knocks_from_home():
+    env, tracker = tracker_env(8)
+    env.reset(seed=3)
+    tracker.start(env, np.ones(8, bool), np.random.default_rng(0))
+    start = env.keypoints()[:, 6, 2].copy()
+    peak, knocked, alive = start.copy(), np.zeros(8, bool), np.ones(8, bool)
+    for _ in range(env.cfg.episode_steps):
+        _, _, terminated, truncated, info = env.step(tracker.actions(env))
+        peak = np.where(alive, np.maximum(peak, info["signals"]["head_pos"][:, 2]), peak)
+        knocked |= alive & info["success"]
+        alive &= ~(terminated | truncated)
+    assert knocked.all()
+    assert (peak - start >= 0.15).all()  # the clip's wind-up: at least 0.15 m above the start
+
+
+def test_behaviour_cloning_fits_the_actor_to_the_demonstrations():
+    env, tracker = tracker_env(8)
+    obs, actions, knocks = demonstrations(env, tracker, 8, seed=0)
+    assert obs.shape == (len(actions), env.obs_dim) and actions.shape[1] == 6 and knocks == 1.0
+    runner = AMPRunner(config_io.override(preset("quick"), TINY + CARTESIAN), None, progress=False)
+    actor = runner.alg.actor
+    x = TensorDict({"policy": torch.as_tensor(obs)}, batch_size=[len(obs)])
+    y = torch.as_tensor(actions)
+    before = float(((actor(x) - y) ** 2).mean())
+    behaviour_clone(actor, obs, actions, steps=300, learning_rate=1e-3)
+    after = float(((actor(x) - y) ** 2).mean())
+    assert after < 0.05 * before
+
+
+def test_a_warm_started_run_clones_once_and_logs_it():
+    cfg = config_io.override(preset("quick"), TINY + CARTESIAN + ["bc_steps=20", "bc_episodes=4"])
+    runner = AMPRunner(dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, num_envs=4)), None, progress=False)
+    first = runner.step()
+    assert first["bc/demo_steps"] > 0 and np.isfinite(first["bc/loss"])
+    assert "bc/loss" not in runner.step()  # the second iteration trains on
+
+
+def test_the_warm_start_needs_cartesian_actions():
+    with pytest.raises(UserError, match="bc_steps"):
+        AMPRunner(config_io.override(preset("quick"), TINY + ["bc_steps=10"]), None, progress=False)
