@@ -51,9 +51,11 @@ def test_behaviour_cloning_fits_the_actor_to_the_demonstrations():
     actor = runner.alg.actor
     x = TensorDict({"policy": torch.as_tensor(obs)}, batch_size=[len(obs)])
     y = torch.as_tensor(actions)
-    before = float(((actor(x) - y) ** 2).mean())
+    with torch.no_grad():
+        before = float(((actor(x) - y) ** 2).mean())
     behaviour_clone(actor, obs, actions, steps=300, learning_rate=1e-3)
-    after = float(((actor(x) - y) ** 2).mean())
+    with torch.no_grad():
+        after = float(((actor(x) - y) ** 2).mean())
     assert after < 0.05 * before
 
 

@@ -36,6 +36,11 @@ class PPOConfig:
     entropy_coef: float = 0.005
     learning_rate: float = 5e-4
     max_grad_norm: float = 1.0
+    # rsl-rl bootstraps the return at a time-out with the value of the state before it (as if the
+    # episode went on). The episode's time is observed and a knock after the limit counts for
+    # nothing, so the limit is part of the task: False ends the return there (a bootstrapped
+    # time-out is worth r / (1 - gamma) to the critic, a reward for running out the clock).
+    bootstrap_timeouts: bool = True
     use_clipped_value_loss: bool = False  # clipping stalls the critic on knock-sized returns
     schedule: str = "fixed"  # "fixed" or "adaptive" (KL-driven; it pinned the rate at 1e-5 here)
     desired_kl: float = 0.01
@@ -129,6 +134,7 @@ class TrainConfig:
     bc_gain: float = 5.0  # 1/s, the tracker's position gain
     bc_fade_steps: int = 20  # control steps over which the start's offset from the clip fades
     bc_noise: float = 0.3  # std of the noise on the demonstrations' executed actions (action units)
+    bc_critic_iterations: int = 20  # iterations after the warm start in which PPO trains the critic only
     reward_dt_scale: bool = False  # multiply the mixed reward by the control period (legged_gym)
     motions: list[str] = field(default_factory=list)  # clip files or folders; [] = the built-in clip
     device: str = "cpu"  # torch device of the networks: "cpu", "cuda", "auto"

@@ -344,7 +344,7 @@ class AMPRunner:
             # the goal part now; collect() adds the style part once the whole rollout is scored
             reward = mix_rewards(goal[t], torch.zeros_like(goal[t]), self.goal_weight_now(), 0.0, self.reward_scale)
             self.obs = self._obs(obs)
-            time_outs = torch.as_tensor(np.logical_and(truncated, ~terminated), device=self.device)
+            time_outs = torch.as_tensor(np.logical_and(truncated, ~terminated) & cfg.ppo.bootstrap_timeouts, device=self.device)
             self.alg.process_env_step(self.obs, reward.to(self.device), torch.as_tensor(done, device=self.device),
                                       {"time_outs": time_outs})
             steps_info.append((info, done))
@@ -378,7 +378,16 @@ class AMPRunner:
         if self.amp is not None:
             out.update({f"amp/{k}": v for k, v in self.amp.update().items()})
         t1 = time.perf_counter()
-        losses = self.alg.update()
+        # After a warm start the critic first learns the cloned policy's values: PPO's first steps on
+        # a random critic's advantages undo the clone (measured: knocks 1.00 -> 0.16 in one update).
+        frozen = self.cfg.bc_steps > 0 and self.iteration < self.cfg.bc_critic_iterations
+        for param in self.alg.actor.parameters():
+            param.requires_grad_(not frozen)
+        try:
+            losses = self.alg.update()
+        finally:
+            for param in self.alg.actor.parameters():
+                param.requires_grad_(True)
         t2 = time.perf_counter()
         out.update({f"ppo/{k}": float(v) for k, v in losses.items()})
         out["ppo/learning_rate"] = float(self.alg.learning_rate)
