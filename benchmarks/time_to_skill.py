@@ -108,6 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--human-from", type=float, default=0.0, metavar="M",
                    help="human head paths from M m up their wind-up (hmamp evaluate --human-from; default 0)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config overrides (both runs)")
+    p.add_argument("--full", action="store_true", help="train the whole budget even once the skill is reached")
     p.add_argument("--out", default="runs/time_to_skill")
     p.add_argument("--json", help="write the figures here")
     args = p.parse_args(argv)
@@ -142,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
 
     t0 = time.time()
     evals, tp = train_and_evaluate(cfg, out / "hmamp", args.minutes, args.eval_minutes, args.trials, args.seed,
-                                   humans, stop_when=skilled, label="hmamp")
+                                   humans, stop_when=None if args.full else skilled, label="hmamp")
     reached = next((e for e in evals if skilled(e)), None)
     swinging = next((e for e in evals if knocks_with_swing(e)), None)
     report["hmamp"] = {"evaluations": evals, "throughput": tp, "wall_minutes_with_eval": (time.time() - t0) / 60}

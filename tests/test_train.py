@@ -84,6 +84,20 @@ def test_reward_mixing_and_rl_noamp_has_no_discriminator():
     assert not any(k.startswith("amp/") for k in baseline.update())
 
 
+def test_time_outs_are_bootstrapped_only_when_asked():
+    """Episodes of 3 steps in a 4-step rollout: the time-out at step 2 adds gamma * V(s) to the
+    stored reward by default (rsl-rl), nothing with ppo.bootstrap_timeouts=false."""
+    stored = {}
+    for bootstrap in (True, False):
+        runner = AMPRunner(config_io.override(tiny_config(0.0), ["env.episode_steps=3",
+                                                                 f"ppo.bootstrap_timeouts={str(bootstrap).lower()}"]),
+                           None, progress=False)
+        runner.collect()
+        stored[bootstrap] = runner.alg.storage.rewards.squeeze(-1) - 0.6 * runner.last_rollout["goal"]
+    assert (stored[True][2].abs() > 0).all() and (stored[True][[0, 1, 3]] == 0).all()
+    assert (stored[False] == 0).all()
+
+
 def test_quick_run_writes_config_checkpoint_events_policy(tmp_path):
     out = tmp_path / "run"
     assert train(["--iterations", "2", "--out", str(out)] + (["--motions", str(MOTIONS)] if MOTIONS.is_dir() else [])) == 0

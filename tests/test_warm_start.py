@@ -70,3 +70,18 @@ def test_a_warm_started_run_clones_once_and_logs_it():
 def test_the_warm_start_needs_cartesian_actions():
     with pytest.raises(UserError, match="bc_steps"):
         AMPRunner(config_io.override(preset("quick"), TINY + ["bc_steps=10"]), None, progress=False)
+
+
+def test_after_the_warm_start_ppo_first_trains_the_critic_only():
+    def params(module):
+        return [p.detach().clone() for p in module.parameters()]
+
+    cfg = config_io.override(preset("quick"), TINY + CARTESIAN + ["bc_steps=5", "bc_episodes=4", "bc_critic_iterations=2"])
+    runner = AMPRunner(dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, num_envs=4)), None, progress=False)
+    runner.step()
+    actor, critic = params(runner.alg.actor), params(runner.alg.critic)
+    runner.step()  # iteration 1 < 2: the actor stays as cloned
+    assert all(torch.equal(a, b) for a, b in zip(actor, params(runner.alg.actor)))
+    assert not all(torch.equal(a, b) for a, b in zip(critic, params(runner.alg.critic)))
+    runner.step()  # then PPO trains both
+    assert not all(torch.equal(a, b) for a, b in zip(actor, params(runner.alg.actor)))
