@@ -156,29 +156,35 @@ FORCE_SCALE = 500.0  # N, F_d of the cpu recipe (SPEC: 100 N, which every knock 
 def _cpu() -> TrainConfig:
     """The tuned CPU recipe (measured in the time-to-skill benchmark). Versus the paper:
 
+    * the actor starts as a clone of the reference clips (``bc_steps``, hmamp.learn.warm_start):
+      a Cartesian tracker follows the clips' head paths from the home pose and the actor is
+      fitted to its actions; PPO then trains the critic alone for 20 iterations and both at a
+      low learning rate (2e-5) with a small exploration noise (std 0.1, correlated across steps),
+      since PPO's first steps on a random critic undo the clone. Without the warm start no
+      recipe we measured found the wind-up and the strike together within 10 minutes;
+    * actions are the hammer head's velocity and the hammer's angular velocity
+      (``env.action_mode = "cartesian"``), turned into joint motion under the Gen3's limits;
+    * the discriminator sees the head's path relative to the nail over 40 frames
+      (``amp.features = "head"``, ``amp.history = 40``), the clips from where their wind-up
+      passes the arm's start height, played 3x slower (the arm cannot turn the hammer as fast
+      as a person);
+    * the style is judged every step and paid at the knock (``style_payout = "knock"``, weight 4):
+      a held wind-up earns nothing, a more human-like swing makes the knock worth more;
     * the goal reward rebalanced (SPEC 3): the knock pays w_force = 200 (not 1e5, whose 1e5-scale
-      returns stall the critic) times min(F / F_d, 1) with F_d = FORCE_SCALE, so a harder blow
-      pays more; the dense distance term w_distance = 1 keeps the force term 200x above it
-      (hovering must not pay), and the knock outweighs the style reward of a whole episode (an
-      alive bonus of at most 0.4 per step); a knock inside the first 50 steps (1 s) is paid
-      gamma**-t, so a backswing costs no discounting;
-    * the discriminator sees the tool and where the head is relative to the nail
-      (amp.features = "swing"): with it the style reward guides the head to the nail from the
-      first iteration (on directions alone, or on all 14 arm directions, it lifted the hammer
-      away and no knock was found unless the style was ramped in after the task);
-    * it is kept from saturating (D -> -1 on the policy, r_s -> 0) by a strong gradient
-      penalty (40), a low learning rate (2e-5) and one update per iteration;
-    * 30 % of the episodes start at rest in a pose along the human clips' swing (reference
-      state initialisation), so raised, wound-up states are met from the first iteration.
+      returns stall the critic) times min(F / F_d, 1) with F_d = FORCE_SCALE, undiscounted
+      within the episode (the wind-up costs no discounting); the dense distance term w_distance
+      = 1 keeps the force term 200x above it (hovering must not pay).
 
-    Measured limits: a stronger style term (goal 0.3, style 1.0) makes the arm wind up like the
-    clips, but then it holds the wind-up (the style reward is paid per step alive) and stops
-    knocking; this recipe knocks, straight down. See the README.
+    Measured limit: the swing erodes after ~250 iterations (the rise falls toward the 0.15 m
+    criterion as PPO shortens the path), hence 300 iterations. See the README.
     """
-    cfg = TrainConfig(num_iterations=1000, env=EnvConfig(num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE,
-                                                          force_budget_steps=50, start_pose_fraction=0.3))
+    cfg = TrainConfig(num_iterations=300, env=EnvConfig(num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE,
+                                                         action_mode="cartesian", force_budget_steps=152))
     cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 40.0, 2e-5, 1
-    cfg.amp.features = "swing"
+    cfg.amp.features, cfg.amp.history, cfg.amp.upswing_height, cfg.amp.time_scale = "head", 40, 0.275, 3.0
+    cfg.style_payout, cfg.style_weight = "knock", 4.0
+    cfg.bc_steps = 1000
+    cfg.ppo.init_std, cfg.ppo.noise_correlation, cfg.ppo.learning_rate = 0.1, 0.9, 2e-5
     return cfg
 
 
