@@ -108,6 +108,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--human-from", type=float, default=0.0, metavar="M",
                    help="human head paths from M m up their wind-up (hmamp evaluate --human-from; default 0)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config overrides (both runs)")
+    p.add_argument("--baseline-set", action="append", default=[], metavar="KEY=VALUE",
+                   help="overrides for the RL-noAMP run only (e.g. bc_steps=0: no warm start from the clips either)")
     p.add_argument("--full", action="store_true", help="train the whole budget even once the skill is reached")
     p.add_argument("--out", default="runs/time_to_skill")
     p.add_argument("--json", help="write the figures here")
@@ -121,13 +123,14 @@ def main(argv: list[str] | None = None) -> int:
     validate(cfg)
     humans = ev.human_head_paths(args.motions, args.human_from)
     out = Path(args.out)
-    report: dict = {"preset": args.preset, "overrides": args.set, "minutes": args.minutes, "trials": args.trials,
+    report: dict = {"preset": args.preset, "overrides": args.set, "baseline_overrides": args.baseline_set,
+                    "minutes": args.minutes, "trials": args.trials,
                     "human_from_m": args.human_from,
                     "config": config_io.to_dict(cfg)}
 
     baseline = args.baseline_frechet
     if baseline is None:
-        b_cfg = dataclasses.replace(cfg, style_weight=0.0)
+        b_cfg = validate(config_io.override(dataclasses.replace(cfg, style_weight=0.0), args.baseline_set))
         b_evals, b_tp = train_and_evaluate(b_cfg, out / "rl_noamp", args.minutes, args.minutes, args.trials,
                                            args.seed, humans, label="rl-noamp")
         baseline = b_evals[-1]["frechet_m"]

@@ -85,3 +85,15 @@ def test_after_the_warm_start_ppo_first_trains_the_critic_only():
     assert not all(torch.equal(a, b) for a, b in zip(critic, params(runner.alg.critic)))
     runner.step()  # then PPO trains both
     assert not all(torch.equal(a, b) for a, b in zip(actor, params(runner.alg.actor)))
+
+
+def test_the_anchor_trains_on_the_warm_start_demonstrations_once_ppo_trains_the_actor():
+    cfg = config_io.override(preset("quick"), TINY + CARTESIAN + ["bc_steps=5", "bc_episodes=4", "bc_critic_iterations=1",
+                                                                 "bc_anchor_steps=2"])
+    runner = AMPRunner(dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, num_envs=4)), None, progress=False)
+    assert "bc/anchor_loss" not in runner.step()  # the critic-only iteration
+    demos = runner.demonstrations()
+    assert np.isfinite(runner.step()["bc/anchor_loss"])
+    assert runner.demonstrations() is demos  # collected once, for the warm start and the anchor
+    with pytest.raises(UserError, match="bc_anchor_steps"):
+        AMPRunner(config_io.override(preset("quick"), TINY + ["bc_anchor_steps=1"]), None, progress=False)

@@ -135,6 +135,10 @@ class TrainConfig:
     bc_fade_steps: int = 20  # control steps over which the start's offset from the clip fades
     bc_noise: float = 0.3  # std of the noise on the demonstrations' executed actions (action units)
     bc_critic_iterations: int = 20  # iterations after the warm start in which PPO trains the critic only
+    # After each PPO update, this many Adam steps of the cloning loss on the demonstrations (0 =
+    # off): the actor stays anchored to the clips' swing while PPO improves the strike.
+    bc_anchor_steps: int = 0
+    bc_anchor_learning_rate: float = 2e-5
     reward_dt_scale: bool = False  # multiply the mixed reward by the control period (legged_gym)
     motions: list[str] = field(default_factory=list)  # clip files or folders; [] = the built-in clip
     device: str = "cpu"  # torch device of the networks: "cpu", "cuda", "auto"
@@ -235,6 +239,10 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.env.head_speed > 0 and cfg.env.turn_rate > 0, "env.head_speed", "head_speed and turn_rate must be > 0"),
         (cfg.env.null_gain >= 0, "env.null_gain", "must be >= 0 (1/s)"),
         (cfg.bc_steps >= 0 and cfg.bc_episodes >= 1, "bc_steps", "bc_steps must be >= 0 and bc_episodes >= 1"),
+        (cfg.bc_anchor_steps >= 0 and cfg.bc_anchor_learning_rate > 0, "bc_anchor_steps",
+         "bc_anchor_steps must be >= 0 and bc_anchor_learning_rate > 0"),
+        (cfg.bc_anchor_steps == 0 or cfg.env.action_mode == "cartesian", "bc_anchor_steps",
+         "the anchor needs env.action_mode=cartesian"),
         (cfg.bc_steps == 0 or cfg.env.action_mode == "cartesian", "bc_steps", "the warm start needs env.action_mode=cartesian"),
         (cfg.bc_learning_rate > 0 and cfg.bc_gain >= 0 and cfg.bc_noise >= 0, "bc_learning_rate",
          "bc_learning_rate must be > 0, bc_gain and bc_noise >= 0"),

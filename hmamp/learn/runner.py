@@ -42,7 +42,7 @@ from hmamp.learn.config import TrainConfig, validate
 from hmamp.learn.exploration import CorrelatedGaussianDistribution
 from hmamp.learn.policy import export_policy
 from hmamp.learn.reference_starts import motion_start_poses
-from hmamp.learn.warm_start import warm_start
+from hmamp.learn.warm_start import BCAnchor, collect_demonstrations, warm_start
 from hmamp.motion.clip import reference_clips
 from hmamp.motion.dataset import MotionDataset
 from hmamp.motion.features import FEATURE_DIM, amp_features
@@ -155,6 +155,8 @@ class AMPRunner:
         self._ep_len = np.zeros(self.num_envs, np.int64)
         self._style_sum = torch.zeros(self.num_envs)  # style reward so far in each episode
         self._style_count = torch.zeros(self.num_envs)
+        self._demos: tuple[np.ndarray, np.ndarray, float] | None = None  # the warm start's, kept for the anchor
+        self._bc_anchor: BCAnchor | None = None
         self._recent: deque[dict[str, float]] = deque(maxlen=max(100, self.num_envs))
         self._writer = None
         self._metrics: MetricsCSV | None = None
@@ -296,6 +298,12 @@ class AMPRunner:
             self._style_count[ended] = 0.0
         return {"reward/knock_style_factor": float(torch.cat(factors).mean())} if factors else {}
 
+    def demonstrations(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """The clip tracker's demonstrations of this run (collected once, deterministic in the seed)."""
+        if self._demos is None:
+            self._demos = collect_demonstrations(self)
+        return self._demos
+
     def _in_stage2(self) -> bool:
         return self.cfg.stage2_start > 0 and self.iteration >= self.cfg.stage2_start
 
@@ -388,6 +396,12 @@ class AMPRunner:
         finally:
             for param in self.alg.actor.parameters():
                 param.requires_grad_(True)
+        if self.cfg.bc_anchor_steps > 0 and not frozen:
+            if self._bc_anchor is None:
+                obs, actions, _ = self.demonstrations()
+                self._bc_anchor = BCAnchor(self.alg.actor, obs, actions, self.cfg.bc_anchor_steps,
+                                           self.cfg.bc_anchor_learning_rate, seed=self.cfg.seed)
+            out["bc/anchor_loss"] = self._bc_anchor.step()
         t2 = time.perf_counter()
         out.update({f"ppo/{k}": float(v) for k, v in losses.items()})
         out["ppo/learning_rate"] = float(self.alg.learning_rate)

@@ -108,28 +108,43 @@ def demonstrations(env: HammerEnv, tracker: ClipTracker, episodes: int, seed: in
     return np.concatenate(all_obs), np.concatenate(all_act).astype(np.float32), knocked / max(ended, 1)
 
 
+class BCAnchor:
+    """After each PPO update, ``steps`` Adam steps of the behaviour-cloning loss on the
+    demonstrations (DAPG-style, Rajeswaran et al., 2018): PPO improves the strike while the
+    actor stays near the clips' swing instead of drifting off it."""
+
+    def __init__(self, actor, obs: np.ndarray, actions: np.ndarray, steps: int, learning_rate: float,
+                 batch_size: int = 1024, seed: int = 0) -> None:
+        self.actor, self.steps, self.batch_size = actor, int(steps), int(batch_size)
+        self.x, self.y = torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(actions)
+        params = [p for name, p in actor.named_parameters() if "std" not in name]
+        self.opt = torch.optim.Adam(params, lr=learning_rate)
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def step(self) -> float:
+        """The anchor's gradient steps; the last batch's loss."""
+        loss = torch.tensor(float("nan"))
+        for _ in range(self.steps):
+            idx = torch.randint(len(self.x), (min(self.batch_size, len(self.x)),), generator=self.generator)
+            mean = self.actor(TensorDict({"policy": self.x[idx]}, batch_size=[len(idx)]))
+            loss = torch.nn.functional.mse_loss(mean, self.y[idx])
+            self.opt.zero_grad()
+            loss.backward()
+            self.opt.step()
+        return float(loss.detach())
+
+
 def behaviour_clone(actor, obs: np.ndarray, actions: np.ndarray, steps: int, learning_rate: float,
                     batch_size: int = 1024, seed: int = 0) -> float:
     """Fit the actor's mean action to ``actions`` (MSE, Adam); its observation normaliser first
     takes the demonstrations' statistics. Returns the last batch's loss."""
-    x, y = torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(actions)
-    actor.update_normalization(TensorDict({"policy": x}, batch_size=[len(x)]))
-    params = [p for name, p in actor.named_parameters() if "std" not in name]
-    opt = torch.optim.Adam(params, lr=learning_rate)
-    g = torch.Generator().manual_seed(seed)
-    loss = torch.tensor(float("nan"))
-    for _ in range(steps):
-        idx = torch.randint(len(x), (min(batch_size, len(x)),), generator=g)
-        mean = actor(TensorDict({"policy": x[idx]}, batch_size=[len(idx)]))
-        loss = torch.nn.functional.mse_loss(mean, y[idx])
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    return float(loss.detach())
+    actor.update_normalization(TensorDict({"policy": torch.as_tensor(obs, dtype=torch.float32)}, batch_size=[len(obs)]))
+    return BCAnchor(actor, obs, actions, steps, learning_rate, batch_size, seed).step()
 
 
-def warm_start(runner) -> dict[str, float]:
-    """Clone the clip tracker into ``runner``'s actor (``TrainConfig.bc_*``, cartesian actions); its figures."""
+def collect_demonstrations(runner) -> tuple[np.ndarray, np.ndarray, float]:
+    """The clip tracker's demonstrations for ``runner`` (``TrainConfig.bc_*``, cartesian actions),
+    from the home pose in an env of the run's settings: observations, actions, knock fraction."""
     cfg = runner.cfg
     env_cfg = dataclasses.replace(runner.env.cfg, start_pose_fraction=0.0, start_near_nail=0.0)
     env = HammerEnv(env_cfg, seed=cfg.seed + 1)
@@ -137,5 +152,12 @@ def warm_start(runner) -> dict[str, float]:
     tracker = ClipTracker(paths, env.num_envs, cfg.env.control_dt, cfg.bc_gain, cfg.bc_fade_steps)
     obs, actions, knocks = demonstrations(env, tracker, cfg.bc_episodes, cfg.seed + 1, cfg.bc_noise,
                                           cfg.ppo.noise_correlation)
-    loss = behaviour_clone(runner.alg.actor, obs, actions, cfg.bc_steps, cfg.bc_learning_rate, seed=cfg.seed)
+    return obs, actions, knocks
+
+
+def warm_start(runner) -> dict[str, float]:
+    """Clone the clip tracker into ``runner``'s actor (``TrainConfig.bc_*``, cartesian actions); its figures."""
+    obs, actions, knocks = runner.demonstrations()
+    loss = behaviour_clone(runner.alg.actor, obs, actions, runner.cfg.bc_steps, runner.cfg.bc_learning_rate,
+                           seed=runner.cfg.seed)
     return {"bc/demo_knocks": knocks, "bc/demo_steps": float(len(obs)), "bc/loss": loss}
