@@ -164,8 +164,10 @@ def _cpu() -> TrainConfig:
       a Cartesian tracker follows the clips' head paths from the home pose and the actor is
       fitted to its actions; PPO then trains the critic alone for 20 iterations and both at a
       low learning rate (2e-5) with a small exploration noise (std 0.1, correlated across steps),
-      since PPO's first steps on a random critic undo the clone. Without the warm start no
-      recipe we measured found the wind-up and the strike together within 10 minutes;
+      since PPO's first steps on a random critic undo the clone; after each PPO update two
+      cloning steps keep the actor near the clips' swing (``bc_anchor_steps``: without them the
+      swing eroded after ~250 iterations). Without the warm start no recipe we measured found
+      the wind-up and the strike together within 10 minutes;
     * actions are the hammer head's velocity and the hammer's angular velocity
       (``env.action_mode = "cartesian"``), turned into joint motion under the Gen3's limits;
     * the discriminator sees the head's path relative to the nail over 40 frames
@@ -179,15 +181,14 @@ def _cpu() -> TrainConfig:
       within the episode (the wind-up costs no discounting); the dense distance term w_distance
       = 1 keeps the force term 200x above it (hovering must not pay).
 
-    Measured limit: the swing erodes after ~250 iterations (the rise falls toward the 0.15 m
-    criterion as PPO shortens the path), hence 300 iterations. See the README.
+    Measured in the README (*What training achieves today*).
     """
-    cfg = TrainConfig(num_iterations=300, env=EnvConfig(num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE,
+    cfg = TrainConfig(num_iterations=500, env=EnvConfig(num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE,
                                                          action_mode="cartesian", force_budget_steps=152))
     cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 40.0, 2e-5, 1
     cfg.amp.features, cfg.amp.history, cfg.amp.upswing_height, cfg.amp.time_scale = "head", 40, 0.275, 3.0
     cfg.style_payout, cfg.style_weight = "knock", 4.0
-    cfg.bc_steps = 1000
+    cfg.bc_steps, cfg.bc_anchor_steps, cfg.bc_anchor_learning_rate = 1000, 2, 5e-5
     cfg.ppo.init_std, cfg.ppo.noise_correlation, cfg.ppo.learning_rate = 0.1, 0.9, 2e-5
     return cfg
 
