@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from hmamp import config as config_io
+from hmamp.errors import UserError
 from hmamp.eval import evaluate as ev
 from hmamp.eval.metrics import BACKSWING_RISE
 from hmamp.fileio import write_json
@@ -173,4 +174,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except UserError as err:  # a bad option or an existing --out: one line, as the CLI
+        print(f"hmamp: error: {err.line()}", file=sys.stderr)
+        sys.exit(2)
