@@ -338,30 +338,6 @@ def test_style_payout_knock_pays_the_whole_episode_style_at_the_knock_only():
     torch.testing.assert_close(runner.alg.storage.rewards[1, 0, 0], torch.tensor(payout * g**-3), rtol=1e-5, atol=1e-6)
 
 
-def test_style_payout_potential_credits_the_knock_payout_step_by_step():
-    """Over a whole episode the shaped style rewards add up (discounted) to the knock payout;
-    a failure's add up to nothing; a step that raises the mean style is paid at that step."""
-    cfg = config_io.override(tiny_config(0.4, num_envs=2), ["style_payout=potential", "env.episode_steps=10",
-                                                          "env.force_budget_steps=2"])
-    runner = AMPRunner(cfg, None, progress=False)
-    runner.collect()
-    runner.alg.storage.rewards.zero_()
-    runner._style_sum.zero_()
-    runner._style_count.zero_()
-    r_s = torch.tensor([[0.2, 0.2], [0.6, 0.6], [0.7, 0.7], [0.9, 0.9]])
-    ended = np.array([False, False, False, True])
-    info = [({"reward_terms": {"force": np.zeros(2, np.float32)}, "success": np.array([e, False]),
-              "failure": np.array([False, e])}, np.array([e, e])) for e in ended]
-    runner._adjust_knocks(r_s, info, np.tile(np.arange(4)[:, None], (1, 2)), beta=0.4)
-    g = cfg.ppo.gamma
-    rewards = runner.alg.storage.rewards.squeeze(-1)
-    returns = (rewards * g ** torch.arange(4.0)[:, None]).sum(0)
-    payout = 0.4 * 0.6 * sum(g**k for k in range(10)) * g**-2  # mean 0.6, knock at step 3, budget 2
-    torch.testing.assert_close(returns, torch.tensor([g**3 * payout, 0.0]), rtol=1e-5, atol=1e-5)
-    assert rewards[1, 0] > 0 and rewards[1, 1] > 0  # the style rose at step 1: paid at step 1
-    assert rewards[3, 1] < 0 < rewards[3, 0]  # the failure loses what the swing had earned
-
-
 def test_recorded_windows_carry_their_episode_start_padding():
     """The padding count stored with each policy window is exactly its repeated first frame."""
     cfg = config_io.override(tiny_config(num_envs=4), ["amp.history=8", "env.episode_steps=20", "num_steps_per_env=24"])

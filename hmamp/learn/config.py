@@ -122,8 +122,7 @@ class TrainConfig:
     # paid only at a knock, as beta * (the episode's mean style) * sum_{k<L} gamma^k (L the step
     # limit), inside env.force_budget_steps undiscounted like the force term: a held wind-up then
     # earns nothing, and a human-like swing makes the knock worth more than a straight push, by as
-    # much as a whole episode of style reward. "potential": the same payout, credited step by step
-    # as the swing earns it (potential-based shaping; the same best policy, shorter credit paths).
+    # much as a whole episode of style reward.
     style_payout: str = "step"
     # Behaviour-cloning warm start (hmamp.learn.warm_start; cartesian actions only): before the
     # first iteration the actor is fitted in bc_steps Adam steps (0 = off) to a Cartesian tracker
@@ -231,7 +230,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.stage2_start >= 0, "stage2_start", "must be >= 0"),
         (cfg.style_steps >= 0, "style_steps", "must be >= 0"),
         (0.0 <= cfg.knock_style_gate <= 1.0, "knock_style_gate", "must be in [0, 1]"),
-        (cfg.style_payout in ("step", "knock", "potential"), "style_payout", "must be 'step', 'knock' or 'potential'"),
+        (cfg.style_payout in ("step", "knock"), "style_payout", "must be 'step' or 'knock'"),
         (cfg.stage2_goal_weight >= 0 and cfg.stage2_style_weight >= 0, "stage2_goal_weight", "weights must be >= 0"),
         (cfg.amp.features in ("all", "tool", "swing", "head"), "amp.features", "must be 'all', 'tool', 'swing' or 'head'"),
         (0.0 <= cfg.env.start_pose_fraction <= 1.0, "env.start_pose_fraction", "must be in [0, 1]"),

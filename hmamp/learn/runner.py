@@ -230,7 +230,7 @@ class AMPRunner:
                 r_s, d = self.amp.style_reward(flat)
                 self.amp.record(flat, torch.from_numpy(episode_padding(episode_step, cfg.amp.history)).reshape(-1))
                 style = raw_style = r_s.reshape(steps, n).cpu()
-                if cfg.style_payout != "step":  # paid by _adjust_knocks
+                if cfg.style_payout == "knock":  # paid at the knock by _adjust_knocks
                     style = torch.zeros_like(raw_style)
                 elif cfg.style_steps > 0:
                     style = style * torch.from_numpy(episode_step < cfg.style_steps)
@@ -239,7 +239,7 @@ class AMPRunner:
                 self.alg.storage.rewards += (self.reward_scale * beta * r_s).reshape(steps, n, 1)
                 out.update({"reward/style": float(style.mean()), "amp/style_judged": float(raw_style.mean()),
                             "amp/D_policy_rollout": float(d.mean()), "amp/style_weight": beta})
-                if cfg.knock_style_gate > 0 or cfg.knock_style_bonus or cfg.failure_style_bonus or cfg.style_payout != "step":
+                if cfg.knock_style_gate > 0 or cfg.knock_style_bonus or cfg.failure_style_bonus or cfg.style_payout == "knock":
                     out.update(self._adjust_knocks(raw_style, steps_info, episode_step, beta))
             self.alg.compute_returns(self.obs)
         for t, (info, done) in enumerate(steps_info):
@@ -256,17 +256,11 @@ class AMPRunner:
         ``style_payout = "knock"`` adds ``beta * m * sum_{k=0..L-1} gamma^k`` at a success, L = the
         episode's step limit (the whole episode's style, paid at once), times the knock's time
         budget ``gamma^-min(t, env.force_budget_steps)`` as the force term: otherwise discounting
-        the payout by the knock's step would cancel what a longer, more human-like swing earns.
-        ``style_payout = "potential"``: the same payout, its value so far ``Phi_t`` (what a knock now
-        would pay) credited as it grows, by potential-based shaping ``gamma Phi_{t+1} - Phi_t``; a
-        knock cashes in ``P - Phi_t``, a failure loses ``Phi_t``. The returns differ from "knock" by
-        ``-Phi_0 = 0`` only, so the best policy is the same, but a step that makes the swing more
-        human-like is paid at that step instead of 50-100 steps later at the knock."""
+        the payout by the knock's step would cancel what a longer, more human-like swing earns."""
         cfg = self.cfg
         g, weight, gamma = cfg.knock_style_gate, self.goal_weight_now(), cfg.ppo.gamma
         factors = []
         for t, (info, done) in enumerate(steps_info):
-            mean_before = self._style_sum / self._style_count.clamp(min=1.0)
             self._style_sum += r_s[t]
             self._style_count += 1
             mean = self._style_sum / self._style_count
@@ -282,16 +276,9 @@ class AMPRunner:
                 failure = torch.from_numpy(info["failure"])
                 paid = success * cfg.knock_style_bonus + failure * cfg.failure_style_bonus
                 extra = extra + paid * beta * mean * gamma * (1.0 - gamma**left) / (1.0 - gamma)
-            if cfg.style_payout != "step":
-                whole = beta * (1.0 - gamma**cfg.env.episode_steps) / (1.0 - gamma)
-                budget_now, budget_next = (torch.from_numpy(gamma ** -np.minimum(episode_step[t] + k, cfg.env.force_budget_steps)).float()
-                                           for k in (0, 1))
-                payout = success * whole * mean * budget_now
-                extra = extra + payout
-                if cfg.style_payout == "potential":
-                    phi_before = whole * mean_before * budget_now
-                    terminal = success | torch.from_numpy(info["failure"])
-                    extra = extra - phi_before + (~terminal) * gamma * whole * mean * budget_next
+            if cfg.style_payout == "knock":
+                budget = torch.from_numpy(gamma ** -np.minimum(episode_step[t], cfg.env.force_budget_steps)).float()
+                extra = extra + success * beta * mean * budget * (1.0 - gamma**cfg.env.episode_steps) / (1.0 - gamma)
             self.alg.storage.rewards[t] += (self.reward_scale * extra).reshape(-1, 1).to(self.device)
             ended = torch.from_numpy(done)
             self._style_sum[ended] = 0.0
