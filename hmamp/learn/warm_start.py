@@ -5,8 +5,9 @@ rise of 25 consistent steps away from the nail before the strike is too rare a d
 exploration noise for the style reward to pull the policy onto it. So before the first
 iteration the arm tracks the reference clips' hammer-head paths (relative to each episode's
 nail, slowed down as the discriminator's reference, ``amp.time_scale``) with a Cartesian
-velocity controller, and the actor is fitted to those actions (DeepMimic / AMP-style motion
-data used twice: as the start of the policy and as the style prior that keeps it human-like).
+velocity controller, and the actor is fitted to those actions; ``BCAnchor`` keeps fitting it
+to them during PPO (measured: without the anchor the swing eroded within 4-6 minutes, with or
+without the style reward).
 
 Cartesian actions only (``env.action_mode = "cartesian"``): the tracker commands the head's
 velocity, which is exactly that action.
