@@ -3,8 +3,6 @@ actor fitted to it reproduces its actions."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 import torch
@@ -17,7 +15,7 @@ from hmamp.learn.runner import AMPRunner
 from hmamp.learn.warm_start import ClipTracker, behaviour_clone, clip_head_paths, demonstrations
 from hmamp.sim.env import EnvConfig, HammerEnv
 
-TINY = ["num_steps_per_env=4", "ppo.num_learning_epochs=1", "ppo.num_mini_batches=2", "amp.batch_size=64",
+TINY = ["env.num_envs=4", "num_steps_per_env=4", "ppo.num_learning_epochs=1", "ppo.num_mini_batches=2", "amp.batch_size=64",
         "amp.num_updates=1", "amp.replay_size=2000", "torch_threads=1", "num_iterations=2"]
 CARTESIAN = ["env.action_mode=cartesian", "amp.upswing_height=0.275", "amp.time_scale=3"]
 
@@ -61,7 +59,7 @@ def test_behaviour_cloning_fits_the_actor_to_the_demonstrations():
 
 def test_a_warm_started_run_clones_once_and_logs_it():
     cfg = config_io.override(preset("quick"), TINY + CARTESIAN + ["bc_steps=20", "bc_episodes=4"])
-    runner = AMPRunner(dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, num_envs=4)), None, progress=False)
+    runner = AMPRunner(cfg, None, progress=False)
     first = runner.step()
     assert first["bc/demo_steps"] > 0 and np.isfinite(first["bc/loss"])
     assert "bc/loss" not in runner.step()  # the second iteration trains on
@@ -77,7 +75,7 @@ def test_after_the_warm_start_ppo_first_trains_the_critic_only():
         return [p.detach().clone() for p in module.parameters()]
 
     cfg = config_io.override(preset("quick"), TINY + CARTESIAN + ["bc_steps=5", "bc_episodes=4", "bc_critic_iterations=2"])
-    runner = AMPRunner(dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, num_envs=4)), None, progress=False)
+    runner = AMPRunner(cfg, None, progress=False)
     runner.step()
     actor, critic = params(runner.alg.actor), params(runner.alg.critic)
     runner.step()  # iteration 1 < 2: the actor stays as cloned
@@ -90,7 +88,7 @@ def test_after_the_warm_start_ppo_first_trains_the_critic_only():
 def test_the_anchor_trains_on_the_warm_start_demonstrations_once_ppo_trains_the_actor():
     cfg = config_io.override(preset("quick"), TINY + CARTESIAN + ["bc_steps=5", "bc_episodes=4", "bc_critic_iterations=1",
                                                                  "bc_anchor_steps=2"])
-    runner = AMPRunner(dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, num_envs=4)), None, progress=False)
+    runner = AMPRunner(cfg, None, progress=False)
     assert "bc/anchor_loss" not in runner.step()  # the critic-only iteration
     demos = runner.demonstrations()
     assert np.isfinite(runner.step()["bc/anchor_loss"])

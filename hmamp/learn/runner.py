@@ -376,13 +376,11 @@ class AMPRunner:
         # After a warm start the critic first learns the cloned policy's values: PPO's first steps on
         # a random critic's advantages undo the clone (measured: knocks 1.00 -> 0.16 in one update).
         frozen = self.cfg.bc_steps > 0 and self.iteration < self.cfg.bc_critic_iterations
-        for param in self.alg.actor.parameters():
-            param.requires_grad_(not frozen)
+        self.alg.actor.requires_grad_(not frozen)
         try:
             losses = self.alg.update()
         finally:
-            for param in self.alg.actor.parameters():
-                param.requires_grad_(True)
+            self.alg.actor.requires_grad_(True)
         if self.cfg.bc_anchor_steps > 0 and not frozen:
             if self._bc_anchor is None:
                 obs, actions, _ = self.demonstrations()
