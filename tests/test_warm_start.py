@@ -95,3 +95,14 @@ def test_the_anchor_trains_on_the_warm_start_demonstrations_once_ppo_trains_the_
     assert runner.demonstrations() is demos  # collected once, for the warm start and the anchor
     with pytest.raises(UserError, match="bc_anchor_steps"):
         AMPRunner(config_io.override(preset("quick"), TINY + ["bc_anchor_steps=1"]), None, progress=False)
+
+
+def test_a_decaying_anchor_falls_linearly_to_zero_after_the_critic_first_iterations():
+    cfg = config_io.override(preset("quick"), TINY + CARTESIAN + ["bc_steps=5", "bc_episodes=4", "bc_critic_iterations=1",
+                                                                 "bc_anchor_steps=1", "bc_anchor_learning_rate=1e-4",
+                                                                 "bc_anchor_decay_iterations=2", "num_iterations=4"])
+    runner = AMPRunner(cfg, None, progress=False)
+    runner.step()  # the critic-only iteration
+    rates = [runner.step().get("bc/anchor_learning_rate", 0.0) for _ in range(3)]
+    assert rates == pytest.approx([1e-4, 5e-5, 0.0])
+    assert runner._bc_anchor.opt.param_groups[0]["lr"] == pytest.approx(5e-5)  # the last rate it stepped at

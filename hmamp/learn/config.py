@@ -138,6 +138,9 @@ class TrainConfig:
     # off): the actor stays anchored to the clips' swing while PPO improves the strike.
     bc_anchor_steps: int = 0
     bc_anchor_learning_rate: float = 2e-5
+    # 0 = a constant anchor; else its learning rate falls linearly to 0 over this many iterations
+    # after the critic-first ones, and PPO and the style reward alone hold the swing from then on.
+    bc_anchor_decay_iterations: int = 0
     reward_dt_scale: bool = False  # multiply the mixed reward by the control period (legged_gym)
     motions: list[str] = field(default_factory=list)  # clip files or folders; [] = the built-in clip
     device: str = "cpu"  # torch device of the networks: "cpu", "cuda", "auto"
@@ -241,6 +244,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.bc_steps >= 0 and cfg.bc_episodes >= 1, "bc_steps", "bc_steps must be >= 0 and bc_episodes >= 1"),
         (cfg.bc_anchor_steps >= 0 and cfg.bc_anchor_learning_rate > 0, "bc_anchor_steps",
          "bc_anchor_steps must be >= 0 and bc_anchor_learning_rate > 0"),
+        (cfg.bc_anchor_decay_iterations >= 0, "bc_anchor_decay_iterations", "must be >= 0"),
         (cfg.bc_anchor_steps == 0 or cfg.env.action_mode == "cartesian", "bc_anchor_steps",
          "the anchor needs env.action_mode=cartesian"),
         (cfg.bc_steps == 0 or cfg.env.action_mode == "cartesian", "bc_steps", "the warm start needs env.action_mode=cartesian"),

@@ -291,6 +291,18 @@ class AMPRunner:
             self._demos = collect_demonstrations(self)
         return self._demos
 
+    def anchor_learning_rate_now(self) -> float:
+        """The anchor's learning rate this iteration: ``bc_anchor_learning_rate``, falling linearly to 0
+        over ``bc_anchor_decay_iterations`` after the critic-first iterations; 0 without an anchor."""
+        cfg = self.cfg
+        if cfg.bc_anchor_steps == 0:
+            return 0.0
+        if cfg.bc_anchor_decay_iterations == 0:
+            return cfg.bc_anchor_learning_rate
+        start = cfg.bc_critic_iterations if cfg.bc_steps > 0 else 0
+        left = 1.0 - (self.iteration - start) / cfg.bc_anchor_decay_iterations
+        return cfg.bc_anchor_learning_rate * float(np.clip(left, 0.0, 1.0))
+
     def _in_stage2(self) -> bool:
         return self.cfg.stage2_start > 0 and self.iteration >= self.cfg.stage2_start
 
@@ -381,12 +393,14 @@ class AMPRunner:
             losses = self.alg.update()
         finally:
             self.alg.actor.requires_grad_(True)
-        if self.cfg.bc_anchor_steps > 0 and not frozen:
+        anchor_rate = self.anchor_learning_rate_now()
+        if anchor_rate > 0 and not frozen:
             if self._bc_anchor is None:
                 obs, actions, _ = self.demonstrations()
                 self._bc_anchor = BCAnchor(self.alg.actor, obs, actions, self.cfg.bc_anchor_steps,
-                                           self.cfg.bc_anchor_learning_rate, seed=self.cfg.seed)
-            out["bc/anchor_loss"] = self._bc_anchor.step()
+                                           anchor_rate, seed=self.cfg.seed)
+            out["bc/anchor_loss"] = self._bc_anchor.step(anchor_rate)
+            out["bc/anchor_learning_rate"] = anchor_rate
         t2 = time.perf_counter()
         out.update({f"ppo/{k}": float(v) for k, v in losses.items()})
         out["ppo/learning_rate"] = float(self.alg.learning_rate)

@@ -122,8 +122,11 @@ class BCAnchor:
         self.opt = torch.optim.Adam(params, lr=learning_rate)
         self.generator = torch.Generator().manual_seed(seed)
 
-    def step(self) -> float:
-        """The anchor's gradient steps; the last batch's loss."""
+    def step(self, learning_rate: float | None = None) -> float:
+        """The anchor's gradient steps (at ``learning_rate`` if given); the last batch's loss."""
+        if learning_rate is not None:
+            for group in self.opt.param_groups:
+                group["lr"] = learning_rate
         loss = torch.tensor(float("nan"))
         for _ in range(self.steps):
             idx = torch.randint(len(self.x), (min(self.batch_size, len(self.x)),), generator=self.generator)
