@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Retrain the two policies shipped in hmamp/data/runs/ and record how they were made.
-#   scripts/train_shipped.sh [ITERATIONS]
-# Both use the cpu preset on the built-in clip; RL-noAMP differs only by --style-weight 0.
+#   [MOTIONS=path/to/hammer_motions] scripts/train_shipped.sh [ITERATIONS]
+# Both use the cpu preset on MOTIONS (default: the built-in clip); RL-noAMP differs only by
+# --style-weight 0.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 iters=${1:-}
@@ -10,6 +11,7 @@ for method in hmamp rl-noamp; do
   extra=()
   [ "$method" = rl-noamp ] && extra+=(--style-weight 0)
   [ -n "$iters" ] && extra+=(--iterations "$iters")
+  [ -n "${MOTIONS:-}" ] && extra+=(--motions "$MOTIONS")
   run=runs/shipped_$method
   rm -rf "$run"
   cmd=(.venv/bin/hmamp train --preset cpu --out "$run" --no-progress "${extra[@]}")

@@ -46,9 +46,10 @@ def train(args: list[str]) -> int:
 
 
 def test_presets_and_strict_overrides(tmp_path):
-    for name in PRESETS:
+    for name in ("quick", "paper"):  # the paper's networks (cpu: half as wide, for the CPU's sake)
         cfg = preset(name)
         assert cfg.ppo.actor_hidden_dims == (512, 256, 128) and cfg.amp.hidden_dims == (1024, 512)
+    assert preset("cpu").ppo.critic_hidden_dims == (256, 128, 64) and preset("cpu").amp.hidden_dims == (512, 256)
     assert preset("paper").env.num_envs == 2048 and preset("paper").amp.grad_penalty == 10.0
     cfg = config_io.override(preset("cpu"), ["amp.learning_rate=5e-5", "ppo.num_mini_batches=2"])
     assert cfg.amp.learning_rate == 5e-5 and cfg.ppo.num_mini_batches == 2

@@ -183,6 +183,10 @@ def _cpu() -> TrainConfig:
       within the episode (the wind-up costs no discounting); the dense distance term w_distance
       = 1 keeps the force term 200x above it (hovering must not pay).
 
+    * networks half the paper's width (actor and critic [256, 128, 64], discriminator [512, 256]):
+      on a CPU the PPO update and the discriminator cost more than the physics; at the paper's
+      widths training ran at 0.34 of the env-only rate, at these 0.56, with the same skill.
+
     Measured in the README (*What training achieves today*).
     """
     cfg = TrainConfig(num_iterations=500, env=EnvConfig(num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE,
@@ -192,6 +196,8 @@ def _cpu() -> TrainConfig:
     cfg.style_payout, cfg.style_weight = "knock", 4.0
     cfg.bc_steps, cfg.bc_anchor_steps, cfg.bc_anchor_learning_rate = 1000, 2, 5e-5
     cfg.ppo.init_std, cfg.ppo.noise_correlation, cfg.ppo.learning_rate = 0.1, 0.9, 2e-5
+    cfg.ppo.actor_hidden_dims = cfg.ppo.critic_hidden_dims = (256, 128, 64)
+    cfg.amp.hidden_dims = (512, 256)
     return cfg
 
 
