@@ -1,17 +1,19 @@
 #!/usr/bin/env bash
 # Retrain the two policies shipped in hmamp/data/runs/ and record how they were made.
-#   [MOTIONS=path/to/hammer_motions] scripts/train_shipped.sh [ITERATIONS]
+#   [MOTIONS=path/to/hammer_motions] scripts/train_shipped.sh [ITERATIONS [hmamp train options...]]
 # Both use the cpu preset on MOTIONS (default: the built-in clip); RL-noAMP differs only by
 # --style-weight 0.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 iters=${1:-}
+shift || true
 commit=$(git rev-parse HEAD)
 for method in hmamp rl-noamp; do
   extra=()
   [ "$method" = rl-noamp ] && extra+=(--style-weight 0)
   [ -n "$iters" ] && extra+=(--iterations "$iters")
   [ -n "${MOTIONS:-}" ] && extra+=(--motions "$MOTIONS")
+  extra+=("$@")
   run=runs/shipped_$method
   rm -rf "$run"
   cmd=(.venv/bin/hmamp train --preset cpu --out "$run" --no-progress "${extra[@]}")
