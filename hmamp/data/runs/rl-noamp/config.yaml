@@ -21,18 +21,26 @@ env:
   nail_y:
   - -0.2
   - 0.2
+  action_mode: cartesian
   action_scale: 0.5
+  relative_scale: 0.1
+  head_speed: 1.0
+  turn_rate: 2.0
+  null_gain: 1.0
   action_clip: 10.0
   knock_force: 20.0
-  w_force: 500.0
-  force_budget_steps: 50
+  w_force: 200.0
+  force_budget_steps: 152
   distance_reward: dense
   reward_gamma: 0.99
   start_near_nail: 0.0
   start_height:
   - 0.03
   - 0.25
-  w_distance: 2.5
+  start_pose_fraction: 0.0
+  start_pose_velocity: false
+  start_pose_pitch: clip
+  w_distance: 1.0
   force_scale: 500.0
   w_torque: 0.0
   w_action_rate: 0.0
@@ -40,18 +48,19 @@ env:
   threads: 1
 ppo:
   actor_hidden_dims:
-  - 512
   - 256
   - 128
+  - 64
   critic_hidden_dims:
-  - 512
   - 256
   - 128
+  - 64
   activation: elu
   obs_normalization: true
-  init_std: 0.5
+  init_std: 0.1
   min_std: 0.05
   max_std: 2.0
+  noise_correlation: 0.9
   num_learning_epochs: 4
   num_mini_batches: 2
   clip_param: 0.2
@@ -59,16 +68,18 @@ ppo:
   lam: 0.95
   value_loss_coef: 1.0
   entropy_coef: 0.005
-  learning_rate: 0.0005
+  learning_rate: 2.0e-05
   max_grad_norm: 1.0
+  bootstrap_timeouts: true
   use_clipped_value_loss: false
   schedule: fixed
   desired_kl: 0.01
 amp:
-  history: 5
+  history: 40
+  features: head
   hidden_dims:
-  - 1024
   - 512
+  - 256
   activation: elu
   normalize_inputs: true
   learning_rate: 2.0e-05
@@ -79,14 +90,35 @@ amp:
   batch_size: 512
   replay_size: 100000
   gamma_d: 0.25
-num_iterations: 1001
+  time_scale: 3.0
+  pad_reference: true
+  upswing_height: 0.275
+num_iterations: 500
 num_steps_per_env: 24
 save_interval: 50
 seed: 0
 goal_weight: 0.6
 style_weight: 0.0
-style_ramp_start: 200
-style_ramp_iterations: 100
+style_ramp_start: 0
+style_ramp_iterations: 0
+stage2_start: 0
+stage2_goal_weight: 0.3
+stage2_style_weight: 1.0
+style_steps: 0
+knock_style_gate: 0.0
+knock_style_bonus: false
+failure_style_bonus: false
+style_payout: knock
+bc_steps: 1000
+bc_episodes: 256
+bc_learning_rate: 0.001
+bc_gain: 5.0
+bc_fade_steps: 20
+bc_noise: 0.3
+bc_critic_iterations: 20
+bc_anchor_steps: 2
+bc_anchor_learning_rate: 5.0e-05
+bc_anchor_decay_iterations: 0
 reward_dt_scale: false
 motions:
 - ../shared/datasets/hammer_motions
