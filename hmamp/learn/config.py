@@ -139,7 +139,8 @@ class TrainConfig:
     bc_anchor_steps: int = 0
     bc_anchor_learning_rate: float = 2e-5
     # 0 = a constant anchor; else its learning rate falls linearly to 0 over this many iterations
-    # after the critic-first ones, and PPO and the style reward alone hold the swing from then on.
+    # after the critic-first ones, and PPO and the style reward alone act from then on (measured:
+    # they did not keep the knock, README *What training achieves today*).
     bc_anchor_decay_iterations: int = 0
     reward_dt_scale: bool = False  # multiply the mixed reward by the control period (legged_gym)
     motions: list[str] = field(default_factory=list)  # clip files or folders; [] = the built-in clip
