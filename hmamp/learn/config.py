@@ -182,8 +182,7 @@ def _cpu() -> TrainConfig:
     * the goal reward rebalanced (SPEC 3): the knock pays w_force = 200 (not 1e5, whose 1e5-scale
       returns stall the critic) times min(F / F_d, 1) with F_d = FORCE_SCALE, undiscounted
       within the episode (the wind-up costs no discounting); the dense distance term w_distance
-      = 1 keeps the force term 200x above it (hovering must not pay).
-
+      = 1 keeps the force term 200x above it (hovering must not pay);
     * networks half the paper's width (actor and critic [256, 128, 64], discriminator [512, 256]):
       on a CPU the PPO update and the discriminator cost more than the physics; at the paper's
       widths training ran at 0.34 of the env-only rate, at these 0.56, with the same skill.
