@@ -99,6 +99,22 @@ def test_time_outs_are_bootstrapped_only_when_asked():
     assert (stored[False] == 0).all()
 
 
+def test_critic_learning_rate_steps_the_critic_at_its_own_rate():
+    """One Adam step at lr 1e-6 (actor) and 1e-2 (critic): Adam's first step moves each weight by
+    about its rate, so the critic's weights move ~1e4 times further."""
+    runner = AMPRunner(config_io.override(tiny_config(0.0), ["ppo.learning_rate=1e-6", "ppo.critic_learning_rate=1e-2"]),
+                       None, progress=False)
+    before = [[p.detach().clone() for p in m.parameters()] for m in (runner.alg.actor, runner.alg.critic)]
+    runner.collect()
+    runner.update()
+    moved = [max(float((p - b).abs().max()) for p, b in zip(m.parameters(), bs))
+             for m, bs in zip((runner.alg.actor, runner.alg.critic), before)]
+    assert moved[0] < 3e-6 and moved[1] > 5e-3  # two minibatch steps
+    with pytest.raises(UserError, match="ppo.critic_learning_rate"):
+        AMPRunner(config_io.override(tiny_config(0.0), ["ppo.critic_learning_rate=1e-3", "ppo.schedule=adaptive"]),
+                  None, progress=False)
+
+
 def test_quick_run_writes_config_checkpoint_events_policy(tmp_path):
     out = tmp_path / "run"
     assert train(["--iterations", "2", "--out", str(out)] + (["--motions", str(MOTIONS)] if MOTIONS.is_dir() else [])) == 0

@@ -35,6 +35,10 @@ class PPOConfig:
     value_loss_coef: float = 1.0
     entropy_coef: float = 0.005
     learning_rate: float = 5e-4
+    # The critic's own Adam rate (0 = learning_rate: rsl-rl steps actor and critic with one
+    # optimizer). A low actor rate protects a cloned actor; the critic it starves then learns the
+    # knock's value over hundreds of iterations. "fixed" schedule only.
+    critic_learning_rate: float = 0.0
     max_grad_norm: float = 1.0
     # rsl-rl bootstraps the return at a time-out with the value of the state before it (as if the
     # episode went on). The episode's time is observed and a knock after the limit counts for
@@ -271,6 +275,9 @@ def validate(cfg: TrainConfig) -> TrainConfig:
          "more minibatches than samples per iteration"),
         (cfg.ppo.num_learning_epochs >= 1, "ppo.num_learning_epochs", "must be >= 1"),
         (cfg.ppo.schedule in ("adaptive", "fixed"), "ppo.schedule", "must be 'adaptive' or 'fixed'"),
+        (cfg.ppo.critic_learning_rate >= 0, "ppo.critic_learning_rate", "must be >= 0 (0 = ppo.learning_rate)"),
+        (cfg.ppo.critic_learning_rate == 0 or cfg.ppo.schedule == "fixed", "ppo.critic_learning_rate",
+         "needs ppo.schedule=fixed (the adaptive schedule sets one rate for both)"),
         (cfg.device in ("cpu", "cuda", "auto") or cfg.device.startswith("cuda:"), "device",
          "must be cpu, cuda, cuda:N or auto"),
         (cfg.torch_threads >= 0, "torch_threads", "must be >= 0"),

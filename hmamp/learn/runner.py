@@ -141,6 +141,9 @@ class AMPRunner:
             learning_rate=p.learning_rate, max_grad_norm=p.max_grad_norm, use_clipped_value_loss=p.use_clipped_value_loss,
             schedule=p.schedule, desired_kl=p.desired_kl, device=self.device,
         )
+        if p.critic_learning_rate > 0:
+            self.alg.optimizer = torch.optim.Adam([{"params": actor.parameters(), "lr": p.learning_rate},
+                                                   {"params": critic.parameters(), "lr": p.critic_learning_rate}])
         self.feature_index = AMP_FEATURE_SETS[cfg.amp.features]
         self.amp = self._build_amp() if cfg.style_weight > 0 else None
         self.obs = obs
