@@ -1,14 +1,14 @@
 #!/usr/bin/env bash
 # Retrain the two policies shipped in hmamp/data/runs/ and record how they were made.
-#   [MOTIONS=path/to/hammer_motions] scripts/train_shipped.sh [ITERATIONS [hmamp train options...]]
+#   [MOTIONS=path/to/hammer_motions] [METHODS="hmamp rl-noamp"] scripts/train_shipped.sh [ITERATIONS [hmamp train options...]]
 # Both use the cpu preset on MOTIONS (default: the built-in clip); RL-noAMP differs only by
-# --style-weight 0.
+# --style-weight 0. METHODS picks which (e.g. one per call, two calls side by side).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 iters=${1:-}
 shift || true
 commit=$(git rev-parse HEAD)
-for method in hmamp rl-noamp; do
+for method in ${METHODS:-hmamp rl-noamp}; do
   extra=()
   [ "$method" = rl-noamp ] && extra+=(--style-weight 0)
   [ -n "$iters" ] && extra+=(--iterations "$iters")
