@@ -169,24 +169,28 @@ def _cpu() -> TrainConfig:
 
     * the actor starts as a clone of the reference clips (``bc_steps``, hmamp.learn.warm_start):
       a Cartesian tracker follows the clips' head paths from the home pose and the actor is
-      fitted to its actions; PPO then trains the critic alone for 20 iterations and both at a
-      low learning rate (2e-5) with a small exploration noise (std 0.1, correlated across steps),
-      since PPO's first steps on a random critic undo the clone; after each PPO update two
-      cloning steps keep the actor near the clips' swing (``bc_anchor_steps``: without them the
-      swing eroded after ~250 iterations). Without the warm start no recipe we measured found
-      the wind-up and the strike together within 10 minutes;
+      fitted to its actions; PPO then trains the critic alone for 20 iterations and both, the
+      actor at a low rate (2e-5) with a small exploration noise (std 0.1, correlated across
+      steps), the critic at its own 5e-4 (``ppo.critic_learning_rate``: at the actor's rate the
+      critic lagged and the knocks drifted late, past the time limit, after 6-8 minutes); after
+      each PPO update one weak cloning step (1e-5, ``bc_anchor_steps``). The clone gives both
+      HMAMP and RL-noAMP the swing at first; the style reward is what keeps it (measured: RL-noAMP
+      drops it for a short strike within 10 minutes, HMAMP keeps it; without the weak anchor
+      HMAMP drops it too). Without the warm start no recipe we measured found the wind-up and the
+      strike together within 10 minutes;
     * actions are the hammer head's velocity and the hammer's angular velocity
       (``env.action_mode = "cartesian"``), turned into joint motion under the Gen3's limits;
     * the discriminator sees the head's path relative to the nail over 40 frames
       (``amp.features = "head"``, ``amp.history = 40``), the clips from where their wind-up
       passes the arm's start height, played 3x slower (the arm cannot turn the hammer as fast
       as a person);
-    * the style is judged every step and paid at the knock (``style_payout = "knock"``, weight 4):
-      a held wind-up earns nothing, a more human-like swing makes the knock worth more;
+    * the style is judged every step and paid at the knock (``style_payout = "knock"``, weight
+      12): a held wind-up earns nothing, a more human-like swing makes the knock worth more;
     * the goal reward rebalanced (SPEC 3): the knock pays w_force = 200 (not 1e5, whose 1e5-scale
-      returns stall the critic) times min(F / F_d, 1) with F_d = FORCE_SCALE, undiscounted
-      within the episode (the wind-up costs no discounting); the dense distance term w_distance
-      = 1 keeps the force term 200x above it (hovering must not pay);
+      returns stall the critic) times min(F / F_d, 1) with F_d = FORCE_SCALE, undiscounted for
+      its first 60 steps (``env.force_budget_steps``: a knock by 1.2 s is worth the same, a later
+      one less); the dense distance term w_distance = 1 keeps the force term 200x above it
+      (hovering must not pay);
     * networks half the paper's width (actor and critic [256, 128, 64], discriminator [512, 256]):
       on a CPU the PPO update and the discriminator cost more than the physics; at the paper's
       widths training ran at 0.34 of the env-only rate, at these 0.56, with the same skill.
@@ -194,12 +198,13 @@ def _cpu() -> TrainConfig:
     Measured in the README (*What training achieves today*).
     """
     cfg = TrainConfig(num_iterations=500, env=EnvConfig(num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE,
-                                                         action_mode="cartesian", force_budget_steps=152))
+                                                         action_mode="cartesian", force_budget_steps=60))
     cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 40.0, 2e-5, 1
     cfg.amp.features, cfg.amp.history, cfg.amp.upswing_height, cfg.amp.time_scale = "head", 40, 0.275, 3.0
-    cfg.style_payout, cfg.style_weight = "knock", 4.0
-    cfg.bc_steps, cfg.bc_anchor_steps, cfg.bc_anchor_learning_rate = 1000, 2, 5e-5
+    cfg.style_payout, cfg.style_weight = "knock", 12.0
+    cfg.bc_steps, cfg.bc_anchor_steps, cfg.bc_anchor_learning_rate = 1000, 1, 1e-5
     cfg.ppo.init_std, cfg.ppo.noise_correlation, cfg.ppo.learning_rate = 0.1, 0.9, 2e-5
+    cfg.ppo.critic_learning_rate = 5e-4
     cfg.ppo.actor_hidden_dims = cfg.ppo.critic_hidden_dims = (256, 128, 64)
     cfg.amp.hidden_dims = (512, 256)
     return cfg
