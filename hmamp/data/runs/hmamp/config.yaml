@@ -30,7 +30,7 @@ env:
   action_clip: 10.0
   knock_force: 20.0
   w_force: 200.0
-  force_budget_steps: 152
+  force_budget_steps: 60
   distance_reward: dense
   reward_gamma: 0.99
   start_near_nail: 0.0
@@ -69,6 +69,7 @@ ppo:
   value_loss_coef: 1.0
   entropy_coef: 0.005
   learning_rate: 2.0e-05
+  critic_learning_rate: 0.0005
   max_grad_norm: 1.0
   bootstrap_timeouts: true
   use_clipped_value_loss: false
@@ -98,7 +99,7 @@ num_steps_per_env: 24
 save_interval: 50
 seed: 0
 goal_weight: 0.6
-style_weight: 4.0
+style_weight: 12.0
 style_ramp_start: 0
 style_ramp_iterations: 0
 stage2_start: 0
@@ -116,8 +117,8 @@ bc_gain: 5.0
 bc_fade_steps: 20
 bc_noise: 0.3
 bc_critic_iterations: 20
-bc_anchor_steps: 2
-bc_anchor_learning_rate: 5.0e-05
+bc_anchor_steps: 1
+bc_anchor_learning_rate: 1.0e-05
 bc_anchor_decay_iterations: 0
 reward_dt_scale: false
 motions:
