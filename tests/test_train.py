@@ -100,8 +100,8 @@ def test_time_outs_are_bootstrapped_only_when_asked():
 
 
 def test_critic_learning_rate_steps_the_critic_at_its_own_rate():
-    """One Adam step at lr 1e-6 (actor) and 1e-2 (critic): Adam's first step moves each weight by
-    about its rate, so the critic's weights move ~1e4 times further."""
+    """One update (two minibatch Adam steps) at lr 1e-6 (actor) and 1e-2 (critic): an Adam step
+    moves each weight by about its rate, so the critic's weights move ~1e4 times further."""
     runner = AMPRunner(config_io.override(tiny_config(0.0), ["ppo.learning_rate=1e-6", "ppo.critic_learning_rate=1e-2"]),
                        None, progress=False)
     before = [[p.detach().clone() for p in m.parameters()] for m in (runner.alg.actor, runner.alg.critic)]
@@ -109,7 +109,7 @@ def test_critic_learning_rate_steps_the_critic_at_its_own_rate():
     runner.update()
     moved = [max(float((p - b).abs().max()) for p, b in zip(m.parameters(), bs))
              for m, bs in zip((runner.alg.actor, runner.alg.critic), before)]
-    assert moved[0] < 3e-6 and moved[1] > 5e-3  # two minibatch steps
+    assert moved[0] < 3e-6 and moved[1] > 5e-3
     with pytest.raises(UserError, match="ppo.critic_learning_rate"):
         AMPRunner(config_io.override(tiny_config(0.0), ["ppo.critic_learning_rate=1e-3", "ppo.schedule=adaptive"]),
                   None, progress=False)
