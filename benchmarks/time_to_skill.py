@@ -31,7 +31,7 @@ import numpy as np
 from hmamp import config as config_io
 from hmamp.errors import UserError
 from hmamp.eval import evaluate as ev
-from hmamp.eval.metrics import BACKSWING_RISE
+from hmamp.eval.metrics import BACKSWING_RISE, frechet_floor
 from hmamp.fileio import write_json
 from hmamp.learn.config import preset, validate
 from hmamp.learn.policy import load_policy
@@ -54,6 +54,7 @@ def evaluate(runner: AMPRunner, out: Path, trials: int, seed: int, humans) -> di
     success = np.array([t.metrics.success for t in result])
     rise = np.array([t.metrics.head_rise for t in result])
     frechet = np.array([t.metrics.frechet for t in result], dtype=np.float64)
+    floor = np.array([frechet_floor(t.head_path[0], humans) for t in result], dtype=np.float64)
     return {
         "iteration": runner.iteration,
         "train_minutes": runner.elapsed_s / 60.0,
@@ -62,6 +63,9 @@ def evaluate(runner: AMPRunner, out: Path, trials: int, seed: int, humans) -> di
         "swing": float((rise >= BACKSWING_RISE).mean()),
         "head_rise_median_m": float(np.median(rise)),
         "frechet_m": float(np.nanmean(frechet)) if np.isfinite(frechet).any() else float("nan"),
+        # the least the knocking trials could score from where the arm starts (metrics.frechet_floor)
+        "frechet_floor_m": float(np.nanmean(np.where(np.isfinite(frechet), floor, np.nan)))
+        if np.isfinite(frechet).any() else float("nan"),
     }
 
 
@@ -81,7 +85,8 @@ def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, tria
             e = evaluate(runner, out, trials, seed, humans)
             evals.append(e)
             print(f"{label} {e['train_minutes']:6.2f} min  it {e['iteration']:5d}  success {e['success']:.2f}  "
-                  f"swing {e['swing']:.2f}  rise {e['head_rise_median_m']:.3f} m  frechet {e['frechet_m']:.3f} m",
+                  f"swing {e['swing']:.2f}  rise {e['head_rise_median_m']:.3f} m  frechet {e['frechet_m']:.3f} m "
+                  f"(floor {e['frechet_floor_m']:.3f})",
                   flush=True)
             if stop_when is not None and stop_when(e):
                 break

@@ -92,6 +92,18 @@ def test_frechet_of_parallel_lines_is_their_offset():
     assert frechet_distance(d, d) == 0.0
 
 
+def test_frechet_floor_bounds_the_mean_frechet_from_below():
+    rng = np.random.default_rng(0)
+    humans = [rng.normal(size=(rng.integers(2, 20), 3)) for _ in range(5)]
+    for _ in range(20):
+        path = rng.normal(size=(rng.integers(2, 20), 3))
+        assert metrics.frechet_floor(path[0], humans) <= metrics.mean_frechet(path, humans) + 1e-12
+    # a human path shifted by an offset scores exactly the offset, the floor
+    shifted = humans[0] + [0.1, 0.0, 0.0]
+    assert metrics.mean_frechet(shifted, humans[:1]) == pytest.approx(metrics.frechet_floor(shifted[0], humans[:1]))
+    assert np.isnan(metrics.frechet_floor(np.zeros(3), []))
+
+
 @pytest.mark.parametrize("seed", range(5))
 def test_library_frechet_matches_exact_dp(seed):
     rng = np.random.default_rng(seed)

@@ -118,6 +118,18 @@ def mean_frechet(path: np.ndarray, human_paths: Sequence[np.ndarray]) -> float:
     return float(np.mean([frechet_distance(path, h) for h in human_paths]))
 
 
+def frechet_floor(start: np.ndarray, human_paths: Sequence[np.ndarray]) -> float:
+    """The least :func:`mean_frechet` any path from ``start`` can score, m: the mean distance from
+    ``start`` to the human paths' first points (the discrete Frechet distance pairs the first
+    points). Where the arm starts away from where the clips start, this floor is what a path that
+    follows the clips' shape still scores. NaN without human paths.
+    """
+    if not human_paths:
+        return float("nan")
+    start = np.asarray(start, np.float64)
+    return float(np.mean([np.linalg.norm(start - np.asarray(h, np.float64)[0]) for h in human_paths]))
+
+
 @dataclass
 class TrialMetrics:
     """The metrics of one trial (SI units; NaN where the trial has no knock)."""
