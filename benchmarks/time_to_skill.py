@@ -55,6 +55,7 @@ def evaluate(runner: AMPRunner, out: Path, trials: int, seed: int, humans) -> di
     rise = np.array([t.metrics.head_rise for t in result])
     frechet = np.array([t.metrics.frechet for t in result], dtype=np.float64)
     floor = np.array([frechet_floor(t.head_path[0], humans) for t in result], dtype=np.float64)
+    knocked = np.isfinite(frechet)
     return {
         "iteration": runner.iteration,
         "train_minutes": runner.elapsed_s / 60.0,
@@ -62,10 +63,9 @@ def evaluate(runner: AMPRunner, out: Path, trials: int, seed: int, humans) -> di
         "success": float(success.mean()),
         "swing": float((rise >= BACKSWING_RISE).mean()),
         "head_rise_median_m": float(np.median(rise)),
-        "frechet_m": float(np.nanmean(frechet)) if np.isfinite(frechet).any() else float("nan"),
+        "frechet_m": float(frechet[knocked].mean()) if knocked.any() else float("nan"),
         # the least the knocking trials could score from where the arm starts (metrics.frechet_floor)
-        "frechet_floor_m": float(np.nanmean(np.where(np.isfinite(frechet), floor, np.nan)))
-        if np.isfinite(frechet).any() else float("nan"),
+        "frechet_floor_m": float(floor[knocked].mean()) if knocked.any() else float("nan"),
     }
 
 
