@@ -157,8 +157,9 @@ def main(argv: list[str] | None = None) -> int:
     swinging = next((e for e in evals if knocks_with_swing(e)), None)
     report["hmamp"] = {"evaluations": evals, "throughput": tp, "wall_minutes_with_eval": (time.time() - t0) / 60}
     report["time_to_skill_minutes"] = reached["train_minutes"] if reached else None
-    # The Frechet criterion alone can be out of reach: the human paths start at the strike point,
-    # the arm's head 0.275 m above the nail, so no robot path comes closer than that.
+    # The Frechet criterion alone can be out of reach: no robot path scores below the distance of
+    # its start from the clips' first points (frechet_floor; with whole clips, which start at the
+    # strike point, at least the arm's 0.275 m start height).
     report["time_to_knocks_with_swing_minutes"] = swinging["train_minutes"] if swinging else None
     if reached:
         print(f"skill reached after {reached['train_minutes']:.1f} training minutes ({reached['env_steps']} env steps)")
