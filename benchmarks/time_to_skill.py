@@ -9,7 +9,9 @@ reached when, over those trials,
 * a human-like swing in >= 95 % of the trials: the head rises >= 0.15 m above its start height
   before the knock (``hmamp.eval.metrics.BACKSWING_RISE``),
 * the mean discrete Frechet distance of the head path to the five human clips' paths is at most
-  half that of an RL-noAMP run of the same budget (trained first, unless ``--baseline-frechet``).
+  half that of an RL-noAMP run of the same budget (trained first, unless ``--baseline-frechet``):
+  the same recipe without any use of the clips (``hmamp.learn.config.rl_noamp``; ``--baseline
+  no-style``: the style reward removed only, the clone kept, an ablation).
 
 Evaluation time is not counted as training time. Also reports the training throughput (env steps/s
 including updates) against the env-only throughput of the same run (goal >= 0.5).
@@ -33,7 +35,7 @@ from hmamp.errors import UserError
 from hmamp.eval import evaluate as ev
 from hmamp.eval.metrics import BACKSWING_RISE, frechet_floor
 from hmamp.fileio import write_json
-from hmamp.learn.config import preset, validate
+from hmamp.learn.config import preset, rl_noamp, validate
 from hmamp.learn.policy import load_policy
 from hmamp.learn.runner import AMPRunner, start_run
 
@@ -110,12 +112,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--eval-minutes", type=float, default=2.0, help="training minutes between evaluations")
     p.add_argument("--trials", type=int, default=100)
     p.add_argument("--seed", type=int, default=0, help="seed of the evaluation placements (training: --set seed=N)")
+    p.add_argument("--baseline", choices=["rl-noamp", "no-style"], default="rl-noamp",
+                   help="rl-noamp: the recipe without the clips (no style, no clone); no-style: style weight 0 only")
     p.add_argument("--baseline-frechet", type=float, help="RL-noAMP mean Frechet (m); skips training the baseline")
     p.add_argument("--human-from", type=float, default=0.0, metavar="M",
                    help="human head paths from M m up their wind-up (hmamp evaluate --human-from; default 0)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config overrides (both runs)")
     p.add_argument("--baseline-set", action="append", default=[], metavar="KEY=VALUE",
-                   help="overrides for the RL-noAMP run only (e.g. bc_steps=0: no warm start from the clips either)")
+                   help="overrides for the baseline run only (e.g. ppo.init_std=0.3)")
     p.add_argument("--full", action="store_true", help="train the whole budget even once the skill is reached")
     p.add_argument("--out", default="runs/time_to_skill")
     p.add_argument("--json", help="write the figures here")
@@ -129,14 +133,16 @@ def main(argv: list[str] | None = None) -> int:
     validate(cfg)
     humans = ev.human_head_paths(args.motions, args.human_from)
     out = Path(args.out)
-    report: dict = {"preset": args.preset, "overrides": args.set, "baseline_overrides": args.baseline_set,
+    report: dict = {"preset": args.preset, "overrides": args.set, "baseline": args.baseline,
+                    "baseline_overrides": args.baseline_set,
                     "minutes": args.minutes, "trials": args.trials,
                     "human_from_m": args.human_from,
                     "config": config_io.to_dict(cfg)}
 
     baseline = args.baseline_frechet
     if baseline is None:
-        b_cfg = validate(config_io.override(dataclasses.replace(cfg, style_weight=0.0), args.baseline_set))
+        b_cfg = rl_noamp(cfg) if args.baseline == "rl-noamp" else dataclasses.replace(cfg, style_weight=0.0)
+        b_cfg = validate(config_io.override(b_cfg, args.baseline_set))
         b_evals, b_tp = train_and_evaluate(b_cfg, out / "rl_noamp", args.minutes, args.minutes, args.trials,
                                            args.seed, humans, label="rl-noamp")
         baseline = b_evals[-1]["frechet_m"]

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Retrain the two policies shipped in hmamp/data/runs/ and record how they were made.
 #   [MOTIONS=path/to/hammer_motions] [METHODS="hmamp rl-noamp"] scripts/train_shipped.sh [ITERATIONS [hmamp train options...]]
-# Both use the cpu preset on MOTIONS (default: the built-in clip); RL-noAMP differs only by
-# --style-weight 0. METHODS picks which (e.g. one per call, two calls side by side).
+# Both use the cpu preset on MOTIONS (default: the built-in clip); RL-noAMP is trained with
+# --method rl-noamp (no style reward, no clone of the clips). METHODS picks which (e.g. one per
+# call, two calls side by side).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 iters=${1:-}
@@ -10,7 +11,7 @@ shift || true
 commit=$(git rev-parse HEAD)
 for method in ${METHODS:-hmamp rl-noamp}; do
   extra=()
-  [ "$method" = rl-noamp ] && extra+=(--style-weight 0)
+  [ "$method" = rl-noamp ] && extra+=(--method rl-noamp)
   [ -n "$iters" ] && extra+=(--iterations "$iters")
   [ -n "${MOTIONS:-}" ] && extra+=(--motions "$MOTIONS")
   extra+=("$@")

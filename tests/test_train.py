@@ -19,7 +19,7 @@ from hmamp import config as config_io
 from hmamp.cli import main
 from hmamp.errors import UserError
 from hmamp.learn.checkpoint import load_checkpoint, save_checkpoint
-from hmamp.learn.config import PRESETS, TrainConfig, preset
+from hmamp.learn.config import PRESETS, SCRATCH_INIT_STD, SCRATCH_LEARNING_RATE, TrainConfig, preset, rl_noamp
 from hmamp.learn.policy import load_policy, policy_from_checkpoint
 from hmamp.learn.runner import AMPRunner, mix_rewards
 
@@ -83,6 +83,37 @@ def test_reward_mixing_and_rl_noamp_has_no_discriminator():
     baseline.collect()
     torch.testing.assert_close(baseline.alg.storage.rewards.squeeze(-1), 0.6 * baseline.last_rollout["goal"])
     assert not any(k.startswith("amp/") for k in baseline.update())
+
+
+def test_rl_noamp_removes_every_use_of_the_clips_and_nothing_else():
+    cpu = config_io.override(preset("cpu"), ["env.start_pose_fraction=0.5"])
+    base = rl_noamp(cpu)
+    assert base.style_weight == 0 and base.bc_steps == 0 and base.bc_anchor_steps == 0
+    assert base.env.start_pose_fraction == 0
+    # the clone is gone, so the actor starts from scratch and explores as a fresh learner
+    assert (base.ppo.init_std, base.ppo.learning_rate) == (SCRATCH_INIT_STD, SCRATCH_LEARNING_RATE)
+    assert cpu.bc_steps > 0 and cpu.style_weight > 0  # the preset itself is left alone
+    same = dataclasses.replace(base, style_weight=cpu.style_weight, bc_steps=cpu.bc_steps,
+                               bc_anchor_steps=cpu.bc_anchor_steps, env=cpu.env,
+                               ppo=dataclasses.replace(base.ppo, init_std=cpu.ppo.init_std,
+                                                       learning_rate=cpu.ppo.learning_rate))
+    assert same == cpu
+    # a recipe without a clone (the paper's) loses its style reward only
+    assert rl_noamp(preset("paper")) == dataclasses.replace(preset("paper"), style_weight=0.0)
+
+
+def test_train_method_rl_noamp_saves_the_baseline_recipe(tmp_path, capsys):
+    out = tmp_path / "base"
+    assert train(["--method", "rl-noamp", "--iterations", "1", "--set", "ppo.init_std=0.2", "--out", str(out)]) == 0
+    cfg = config_io.load(TrainConfig, out / "config.yaml")
+    assert cfg.style_weight == 0 and cfg.ppo.init_std == 0.2  # --set applies on top of the baseline
+    assert load_checkpoint(out / "checkpoint.pt")["amp"] is None
+    capsys.readouterr()
+    assert train(["--method", "rl-noamp", "--style-weight", "0.4", "--out", str(tmp_path / "bad")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("hmamp: error:") and "style" in err[0]
+    assert not (tmp_path / "bad").exists()
+    assert main(["train", "--out", str(out), "--resume", "--method", "rl-noamp"]) == 2
 
 
 def test_time_outs_are_bootstrapped_only_when_asked():

@@ -4,7 +4,7 @@ Offline and CPU-only. The learned methods use the run folders shipped in ``hmamp
 (``hmamp/`` and ``rl-noamp/``: the exported ``policy.pt``, the run's ``config.yaml``,
 ``metrics.csv`` for the training curves and ``PROVENANCE.md`` with the command and commit that
 made them). ``--train`` first retrains both with ``hmamp train`` (the ``cpu`` preset on the
-built-in clip; RL-noAMP is the same run with ``--style-weight 0``) into ``--runs-dir``.
+built-in clip; RL-noAMP is ``--method rl-noamp``, the preset without the clips) into ``--runs-dir``.
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ from hmamp.errors import UserError
 from hmamp.eval import evaluate as ev
 
 LEARNED = ("hmamp", "rl-noamp")
-STYLE_WEIGHT = {"hmamp": None, "rl-noamp": 0.0}  # None: the preset's beta_s
 
 
 def evaluate_method(method: str, args: argparse.Namespace, humans, policy: str | None = None) -> dict:
@@ -33,14 +32,12 @@ def evaluate_method(method: str, args: argparse.Namespace, humans, policy: str |
 
 def train_runs(runs_dir: Path, iterations: int | None) -> dict[str, Path]:
     """Retrain both learned methods (``cpu`` preset, built-in clip) into ``runs_dir/<method>``."""
-    from hmamp.learn.config import preset, validate
+    from hmamp.learn.config import preset, rl_noamp, validate
     from hmamp.learn.runner import start_run
 
     runs = {}
     for method in LEARNED:
-        cfg = preset("cpu")
-        if STYLE_WEIGHT[method] is not None:
-            cfg.style_weight = STYLE_WEIGHT[method]
+        cfg = preset("cpu") if method == "hmamp" else rl_noamp(preset("cpu"))
         if iterations is not None:
             cfg.num_iterations = iterations
         out = runs_dir / method

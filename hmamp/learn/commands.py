@@ -12,7 +12,8 @@ from hmamp.errors import UserError
 EPILOG = """examples:
   hmamp train --preset quick --out runs/smoke
   hmamp train --motions ../shared/datasets/hammer_motions --out runs/hmamp
-  hmamp train --style-weight 0 --out runs/rl_noamp        # the RL-noAMP baseline
+  hmamp train --method rl-noamp --out runs/rl_noamp      # the RL-noAMP baseline: no human motion
+  hmamp train --style-weight 0 --out runs/no_style        # ablation: the clone, but no style reward
   hmamp train --out runs/hmamp --resume                  # continue after a crash or kill
   hmamp train --set amp.grad_penalty=10 --set ppo.num_mini_batches=2 --out runs/x
 """
@@ -24,8 +25,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Train a hammering policy: task reward + human-style reward (AMP), PPO.")
     p.add_argument("--preset", default=None, choices=["quick", "cpu", "paper"],
                    help="starting configuration (default: cpu)")
+    p.add_argument("--method", default="hmamp", choices=["hmamp", "rl-noamp"],
+                   help="hmamp (default), or the RL-noAMP baseline: the preset without any use of the clips "
+                        "(no style reward, no clone, no reference starts; hmamp.learn.config.rl_noamp)")
     p.add_argument("--motions", nargs="+", metavar="PATH", help="reference clip files or folders (default: built-in clip)")
-    p.add_argument("--style-weight", type=float, metavar="B", help="beta_s of r = alpha_g r_g + beta_s r_s; 0 = RL-noAMP")
+    p.add_argument("--style-weight", type=float, metavar="B",
+                   help="beta_s of r = alpha_g r_g + beta_s r_s; 0 removes the style reward only")
     p.add_argument("--num-envs", type=int, metavar="N", help="parallel environments")
     p.add_argument("--iterations", type=int, metavar="K", help="training iterations (with --resume: the new total)")
     p.add_argument("--seed", type=int, metavar="S", help="random seed")
@@ -38,11 +43,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hmamp.learn.config import preset, validate
+    from hmamp.learn.config import preset, rl_noamp, validate
     from hmamp.learn.runner import resume_run, start_run
 
     if args.resume:
         changed = [flag for flag, value in (("--preset", args.preset), ("--motions", args.motions),
+                                            ("--method", None if args.method == "hmamp" else args.method),
                                             ("--style-weight", args.style_weight), ("--num-envs", args.num_envs),
                                             ("--seed", args.seed), ("--set", args.set or None)) if value is not None]
         if changed:
@@ -52,6 +58,10 @@ def run(args: argparse.Namespace) -> int:
         runner = resume_run(args.out, args.iterations, progress=not args.no_progress)
     else:
         cfg = preset(args.preset or "cpu")
+        if args.method == "rl-noamp":
+            if args.style_weight:
+                raise UserError("RL-noAMP has no style reward; leave --style-weight out", "--style-weight")
+            cfg = rl_noamp(cfg)
         cfg = config_io.override(cfg, args.set)
         if args.motions is not None:
             cfg.motions = [str(m) for m in args.motions]

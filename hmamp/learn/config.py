@@ -6,6 +6,7 @@ from the command line with ``--set a.b=value`` (``hmamp.config.override``).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from dataclasses import dataclass, field
 
@@ -96,7 +97,7 @@ class TrainConfig:
     save_interval: int = 50  # iterations between checkpoints (and one at the end)
     seed: int = 0
     goal_weight: float = 0.6  # alpha_g
-    style_weight: float = 0.4  # beta_s; 0 = the RL-noAMP baseline (no discriminator at all)
+    style_weight: float = 0.4  # beta_s; 0 = no style reward, no discriminator at all (see rl_noamp)
     # Style curriculum: beta_s is 0 until this iteration, then ramps linearly to style_weight
     # over style_ramp_iterations (the discriminator trains from the start either way).
     style_ramp_start: int = 0
@@ -173,10 +174,10 @@ def _cpu() -> TrainConfig:
       actor at a low rate (2e-5) with a small exploration noise (std 0.1, correlated across
       steps), the critic at its own 5e-4 (``ppo.critic_learning_rate``: at the actor's rate the
       critic lagged and the knocks drifted late, past the time limit, after 6-8 minutes); after
-      each PPO update one weak cloning step (1e-5, ``bc_anchor_steps``). The clone gives both
-      HMAMP and RL-noAMP the swing at first; the style reward is what keeps it (measured: RL-noAMP
-      drops it for a short strike within 10 minutes, HMAMP keeps it; without the weak anchor
-      HMAMP drops it too). Without the warm start no recipe we measured found the wind-up and the
+      each PPO update one weak cloning step (1e-5, ``bc_anchor_steps``). The clone gives HMAMP
+      and its style-0 ablation the swing at first; the style reward is what keeps it (measured:
+      the ablation drops it for a short strike within 10 minutes, HMAMP keeps it; without the weak
+      anchor HMAMP drops it too). The RL-noAMP baseline has no clone (:func:`rl_noamp`). Without the warm start no recipe we measured found the wind-up and the
       strike together within 10 minutes;
     * actions are the hammer head's velocity and the hammer's angular velocity
       (``env.action_mode = "cartesian"``), turned into joint motion under the Gen3's limits;
@@ -298,6 +299,32 @@ def _get(cfg: object, dotted: str) -> object:
     for part in dotted.split("."):
         cfg = getattr(cfg, part)
     return cfg
+
+
+# How an actor without the clone explores: the cpu preset's std 0.1 and actor rate 2e-5 are set to
+# fine-tune a clone of the clips; an actor that starts from random weights needs a wider search and
+# larger steps to find the nail at all (the settings of a plain PPO learner, measured in the README).
+SCRATCH_INIT_STD = 0.5
+SCRATCH_LEARNING_RATE = 5e-4
+
+
+def rl_noamp(cfg: TrainConfig) -> TrainConfig:
+    """The RL-noAMP baseline of recipe ``cfg``: the same RL setup without the human motion prior
+    (SPEC 8), so a copy with every way the clips reach the policy removed.
+
+    That is the style reward (``style_weight = 0``) and, where the recipe has them, the warm-start
+    clone of the clips and its anchor (``bc_steps``, ``bc_anchor_steps``) and the reference starts
+    (``env.start_pose_fraction``). A recipe that clones the clips hands the human swing on through
+    the clone even at style weight 0: its style-0 twin (``--style-weight 0``) is an ablation of the
+    style reward, not a learner that never saw a person hammer. Where the clone goes, the actor
+    starts from random weights and explores as a fresh PPO learner (``SCRATCH_INIT_STD``,
+    ``SCRATCH_LEARNING_RATE``). Environment, rewards, networks, critic and budget stay the same.
+    """
+    out = copy.deepcopy(cfg)
+    out.style_weight, out.bc_anchor_steps, out.env.start_pose_fraction = 0.0, 0, 0.0
+    if cfg.bc_steps > 0:
+        out.bc_steps, out.ppo.init_std, out.ppo.learning_rate = 0, SCRATCH_INIT_STD, SCRATCH_LEARNING_RATE
+    return out
 
 
 def replace_env(cfg: TrainConfig, **changes: object) -> TrainConfig:

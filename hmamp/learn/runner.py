@@ -9,7 +9,8 @@ Per iteration (SPEC section 4):
 2. discriminator updates on reference windows vs the replay buffer of recent policy windows;
 3. the PPO update (rsl-rl-lib's ``PPO``, fed our mixed reward).
 
-With ``style_weight = 0`` (RL-noAMP) no discriminator is built and no features are computed.
+With ``style_weight = 0`` (RL-noAMP, or the style ablation) no discriminator is built and no
+features are computed.
 A run folder holds ``config.yaml``, ``checkpoint.pt`` (atomic), TensorBoard events,
 ``metrics.csv`` (the same scalars, one row per iteration) and, at the end, ``policy.pt``.
 """
