@@ -19,7 +19,8 @@ from hmamp import config as config_io
 from hmamp.cli import main
 from hmamp.errors import UserError
 from hmamp.learn.checkpoint import load_checkpoint, save_checkpoint
-from hmamp.learn.config import PRESETS, SCRATCH_INIT_STD, SCRATCH_LEARNING_RATE, TrainConfig, preset, rl_noamp
+from hmamp.learn.config import (PRESETS, SCRATCH_INIT_STD, SCRATCH_ITERATIONS, SCRATCH_LEARNING_RATE, TrainConfig,
+                                preset, rl_noamp)
 from hmamp.learn.policy import load_policy, policy_from_checkpoint
 from hmamp.learn.runner import AMPRunner, mix_rewards
 
@@ -92,9 +93,10 @@ def test_rl_noamp_removes_every_use_of_the_clips_and_nothing_else():
     assert base.env.start_pose_fraction == 0
     # the clone is gone, so the actor starts from scratch and explores as a fresh learner
     assert (base.ppo.init_std, base.ppo.learning_rate) == (SCRATCH_INIT_STD, SCRATCH_LEARNING_RATE)
+    assert base.num_iterations == max(cpu.num_iterations, SCRATCH_ITERATIONS)
     assert cpu.bc_steps > 0 and cpu.style_weight > 0  # the preset itself is left alone
     same = dataclasses.replace(base, style_weight=cpu.style_weight, bc_steps=cpu.bc_steps,
-                               bc_anchor_steps=cpu.bc_anchor_steps, env=cpu.env,
+                               bc_anchor_steps=cpu.bc_anchor_steps, env=cpu.env, num_iterations=cpu.num_iterations,
                                ppo=dataclasses.replace(base.ppo, init_std=cpu.ppo.init_std,
                                                        learning_rate=cpu.ppo.learning_rate))
     assert same == cpu

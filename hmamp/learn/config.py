@@ -306,6 +306,9 @@ def _get(cfg: object, dotted: str) -> object:
 # larger steps to find the nail at all (the settings of a plain PPO learner, measured in the README).
 SCRATCH_INIT_STD = 0.5
 SCRATCH_LEARNING_RATE = 5e-4
+# ... and needs more iterations: the ones it made in the time-to-skill benchmark's 10 training
+# minutes on one core (1,088-1,095), where it knocked in 94-100 % of the trials.
+SCRATCH_ITERATIONS = 1100
 
 
 def rl_noamp(cfg: TrainConfig) -> TrainConfig:
@@ -318,12 +321,14 @@ def rl_noamp(cfg: TrainConfig) -> TrainConfig:
     the clone even at style weight 0: its style-0 twin (``--style-weight 0``) is an ablation of the
     style reward, not a learner that never saw a person hammer. Where the clone goes, the actor
     starts from random weights and explores as a fresh PPO learner (``SCRATCH_INIT_STD``,
-    ``SCRATCH_LEARNING_RATE``). Environment, rewards, networks, critic and budget stay the same.
+    ``SCRATCH_LEARNING_RATE``) for at least ``SCRATCH_ITERATIONS``. Environment, rewards,
+    networks and critic stay the same.
     """
     out = copy.deepcopy(cfg)
     out.style_weight, out.bc_anchor_steps, out.env.start_pose_fraction = 0.0, 0, 0.0
     if cfg.bc_steps > 0:
         out.bc_steps, out.ppo.init_std, out.ppo.learning_rate = 0, SCRATCH_INIT_STD, SCRATCH_LEARNING_RATE
+        out.num_iterations = max(cfg.num_iterations, SCRATCH_ITERATIONS)
     return out
 
 
