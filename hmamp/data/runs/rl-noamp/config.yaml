@@ -57,7 +57,7 @@ ppo:
   - 64
   activation: elu
   obs_normalization: true
-  init_std: 0.1
+  init_std: 0.5
   min_std: 0.05
   max_std: 2.0
   noise_correlation: 0.9
@@ -68,7 +68,7 @@ ppo:
   lam: 0.95
   value_loss_coef: 1.0
   entropy_coef: 0.005
-  learning_rate: 2.0e-05
+  learning_rate: 0.0005
   critic_learning_rate: 0.0005
   max_grad_norm: 1.0
   bootstrap_timeouts: true
@@ -94,7 +94,7 @@ amp:
   time_scale: 3.0
   pad_reference: true
   upswing_height: 0.275
-num_iterations: 500
+num_iterations: 1100
 num_steps_per_env: 24
 save_interval: 50
 seed: 0
@@ -110,14 +110,14 @@ knock_style_gate: 0.0
 knock_style_bonus: false
 failure_style_bonus: false
 style_payout: knock
-bc_steps: 1000
+bc_steps: 0
 bc_episodes: 256
 bc_learning_rate: 0.001
 bc_gain: 5.0
 bc_fade_steps: 20
 bc_noise: 0.3
 bc_critic_iterations: 20
-bc_anchor_steps: 1
+bc_anchor_steps: 0
 bc_anchor_learning_rate: 1.0e-05
 bc_anchor_decay_iterations: 0
 reward_dt_scale: false
