@@ -177,8 +177,9 @@ def _cpu() -> TrainConfig:
       each PPO update one weak cloning step (1e-5, ``bc_anchor_steps``). The clone gives HMAMP
       and its style-0 ablation the swing at first; the style reward is what keeps it (measured:
       the ablation drops it for a short strike within 10 minutes, HMAMP keeps it; without the weak
-      anchor HMAMP drops it too). The RL-noAMP baseline has no clone (:func:`rl_noamp`). Without the warm start no recipe we measured found the wind-up and the
-      strike together within 10 minutes;
+      anchor HMAMP drops it too). The RL-noAMP baseline has no clone (:func:`rl_noamp`).
+      Without the warm start no recipe we measured found the wind-up and the strike together
+      within 10 minutes;
     * actions are the hammer head's velocity and the hammer's angular velocity
       (``env.action_mode = "cartesian"``), turned into joint motion under the Gen3's limits;
     * the discriminator sees the head's path relative to the nail over 40 frames
@@ -306,8 +307,8 @@ def _get(cfg: object, dotted: str) -> object:
 # larger steps to find the nail at all (the settings of a plain PPO learner, measured in the README).
 SCRATCH_INIT_STD = 0.5
 SCRATCH_LEARNING_RATE = 5e-4
-# ... and needs more iterations: the ones it made in the time-to-skill benchmark's 10 training
-# minutes on one core (1,088-1,095), where it knocked in 94-100 % of the trials.
+# ... and needs more iterations: about the ones it made in the time-to-skill benchmark's 10
+# training minutes on one core (1,088-1,140, three seeds), where it knocked in 92-100 % of the trials.
 SCRATCH_ITERATIONS = 1100
 
 

@@ -6,9 +6,9 @@ exploration noise for the style reward to pull the policy onto it. So before the
 iteration the arm tracks the reference clips' hammer-head paths (relative to each episode's
 nail, slowed down as the discriminator's reference, ``amp.time_scale``) with a Cartesian
 velocity controller, and the actor is fitted to those actions; ``BCAnchor`` keeps fitting it
-to them during PPO (measured: with no anchor HMAMP and its style-0 ablation both lost the swing within
-10 minutes; with a weak one the style reward keeps it and the ablation drops it). The RL-noAMP
-baseline skips the warm start (``hmamp.learn.config.rl_noamp``).
+to them during PPO (measured: with no anchor HMAMP and its style-0 ablation both lost the
+swing within 10 minutes; with a weak one the style reward keeps it and the ablation drops it).
+The RL-noAMP baseline skips the warm start (``hmamp.learn.config.rl_noamp``).
 
 Cartesian actions only (``env.action_mode = "cartesian"``): the tracker commands the head's
 velocity, which is exactly that action.
