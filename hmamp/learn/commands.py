@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Train a hammering policy: task reward + human-style reward (AMP), PPO.")
     p.add_argument("--preset", default=None, choices=["quick", "cpu", "paper"],
                    help="starting configuration (default: cpu)")
-    p.add_argument("--method", default="hmamp", choices=["hmamp", "rl-noamp"],
+    p.add_argument("--method", choices=["hmamp", "rl-noamp"],
                    help="hmamp (default), or the RL-noAMP baseline: the preset without any use of the clips "
                         "(no style reward, no clone, no reference starts; hmamp.learn.config.rl_noamp)")
     p.add_argument("--motions", nargs="+", metavar="PATH", help="reference clip files or folders (default: built-in clip)")
@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.resume:
         changed = [flag for flag, value in (("--preset", args.preset), ("--motions", args.motions),
-                                            ("--method", None if args.method == "hmamp" else args.method),
+                                            ("--method", args.method),
                                             ("--style-weight", args.style_weight), ("--num-envs", args.num_envs),
                                             ("--seed", args.seed), ("--set", args.set or None)) if value is not None]
         if changed:
