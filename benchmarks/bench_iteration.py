@@ -19,8 +19,8 @@ import numpy as np
 
 from hmamp import config as config_io
 from hmamp.fileio import write_json
-from hmamp.learn.config import preset, validate
-from hmamp.learn.runner import AMPRunner
+from hmamp.learn.presets import preset
+from hmamp.learn.train import make_runner
 
 MOTIONS = Path(__file__).resolve().parents[2] / "shared/datasets/hammer_motions"
 
@@ -36,10 +36,9 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
 
     cfg = config_io.override(preset(args.preset), args.set)
-    cfg.motions = list(args.motions)
+    cfg.motion.clips = list(args.motions)
     cfg.num_iterations = args.warmup + args.iterations
-    validate(cfg)
-    runner = AMPRunner(cfg, None, progress=False)
+    runner = make_runner(cfg, progress=False)
     for _ in range(args.warmup):
         runner.step()
     rows = [runner.step() for _ in range(args.iterations)]

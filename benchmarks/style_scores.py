@@ -22,7 +22,9 @@ from pathlib import Path
 import numpy as np
 
 from hmamp.learn.policy import load_policy
-from hmamp.learn.runner import CHECKPOINT_FILE, CONFIG_FILE, AMPRunner, advance_windows, fresh_windows, load_config
+from hmamp.learn.runner import CHECKPOINT_FILE, AMPRunner
+from hmamp.learn.style import advance_windows, fresh_windows
+from hmamp.learn.train import CONFIG_FILE, load_config, make_runner
 from hmamp.sim.env import HammerEnv
 
 
@@ -41,11 +43,11 @@ def scripted_strike(rise_steps: int):
 
 def score(runner: AMPRunner, act, episodes: int, seed: int) -> dict[str, float]:
     """Play ``act(obs, env, t)`` from home on ``episodes`` random nails; its knocks and style."""
-    cfg = runner.cfg
-    env = HammerEnv(dataclasses.replace(cfg.env, num_envs=episodes, start_pose_fraction=0.0, start_near_nail=0.0), seed=seed)
+    cfg, style = runner.cfg, runner.style
+    env = HammerEnv(dataclasses.replace(cfg.env, num_envs=episodes, start_pose_fraction=0.0), seed=seed)
     obs = env.reset(seed=seed)
-    frame = runner.features(env.keypoints(), env.targets())
-    window = fresh_windows(frame, cfg.amp.history)
+    frame = style.features(env.keypoints(), env.targets())
+    window = fresh_windows(frame, cfg.motion.history)
     alive = np.ones(episodes, bool)
     knock_step = np.full(episodes, -1)
     head0 = env.keypoints()[:, 6, 2].copy()
@@ -53,8 +55,8 @@ def score(runner: AMPRunner, act, episodes: int, seed: int) -> dict[str, float]:
     styles = []
     for t in range(cfg.env.episode_steps):
         obs, _, terminated, truncated, info = env.step(act(obs, env, t))
-        window = advance_windows(window, runner.features(info["keypoints"], info["target"]))
-        r_s, _ = runner.amp.style_reward(window)
+        window = advance_windows(window, style.features(info["keypoints"], info["target"]))
+        r_s, _ = style.amp.style_reward(window)
         styles.append(np.where(alive, r_s.cpu().numpy(), np.nan))
         peak = np.where(alive, np.maximum(peak, info["signals"]["head_pos"][:, 2]), peak)
         knock_step[info["success"] & alive] = t
@@ -90,13 +92,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.scripted_rises and cfg.env.action_mode != "cartesian":
         print("hmamp: error: --scripted-rises needs a run with env.action_mode=cartesian", file=sys.stderr)
         return 2
-    runner = AMPRunner(cfg, None, progress=False)
-    if runner.amp is None:
+    runner = make_runner(cfg, progress=False)
+    if runner.style is None:
         print("hmamp: error: this run has no discriminator (style_weight 0)", file=sys.stderr)
         return 2
     runner.load(args.run / CHECKPOINT_FILE)
-    ref = runner.motion.sample(4096)[..., runner.feature_index]
-    r_ref, _ = runner.amp.style_reward(ref)
+    r_ref, _ = runner.style.amp.style_reward(runner.style.sample_reference(4096))
     print(f"reference windows: mean style {float(r_ref.mean()):.3f}")
     actors = {str(path): policy_actor(path, runner) for path in args.policies}
     actors.update({f"scripted strike after {n} steps of rise": scripted_strike(n) for n in args.scripted_rises})

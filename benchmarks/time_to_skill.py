@@ -35,9 +35,11 @@ from hmamp.errors import UserError
 from hmamp.eval import evaluate as ev
 from hmamp.eval.metrics import BACKSWING_RISE, frechet_floor
 from hmamp.fileio import write_json
-from hmamp.learn.config import preset, rl_noamp, validate
+from hmamp.learn.config import rl_noamp, validate
 from hmamp.learn.policy import load_policy
-from hmamp.learn.runner import AMPRunner, start_run
+from hmamp.learn.presets import preset
+from hmamp.learn.runner import AMPRunner
+from hmamp.learn.train import start_run
 
 MOTIONS = Path(__file__).resolve().parents[2] / "shared/datasets/hammer_motions"
 SUCCESS_GOAL = 0.95
@@ -128,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--human-from must be a height >= 0 m, got {args.human_from}")
 
     cfg = config_io.override(preset(args.preset), args.set)
-    cfg.motions = list(args.motions)
+    cfg.motion.clips = list(args.motions)
     cfg.num_iterations = 10**9  # the budget is wall time
     validate(cfg)
     humans = ev.human_head_paths(args.motions, args.human_from)

@@ -44,10 +44,3 @@ def test_dppcp_knocks_the_nail_on_random_placements():
     assert all(t.metrics.knock_impulse > 0 for t in trials if t.metrics.success)
     assert np.nanmean([t.metrics.vertical_ratio for t in trials]) > 0.8  # it comes down, not sideways
     assert not any(t.metrics.backswing for t in trials)
-
-
-def test_dppcp_drives_relative_actions_too():
-    """The same planner through the other action mapping (``HammerEnv.actions_for``) still knocks."""
-    cfg = EnvConfig(num_envs=6, action_mode="relative")
-    trials = run_trials(DPPCPController(), cfg, nail_placements(cfg, 6, seed=7), seed=7, human_paths=[], show_progress=False)
-    assert all(t.metrics.success for t in trials)

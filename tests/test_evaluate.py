@@ -191,7 +191,7 @@ def test_a_policy_is_evaluated_with_the_action_mapping_it_was_trained_with(tmp_p
 
     dim = sum(s for _, s in OBS_LAYOUT)
     export_policy(tmp_path / "p.pt", MLP(dim, 7, [8], "elu"), torch.zeros(dim), torch.ones(dim), 1e-2, OBS_LAYOUT,
-                  [8], "elu", 7, config={"env": {"action_mode": "relative", "relative_scale": 0.07}})
+                  [8], "elu", 7, config={"env": {"action_mode": "cartesian", "head_speed": 0.7}})
     controller = PolicyController(load_policy_file(tmp_path / "p.pt", OBS_LAYOUT))
     cfg = with_policy_actions(EnvConfig(num_envs=3), controller)
-    assert (cfg.action_mode, cfg.relative_scale, cfg.num_envs) == ("relative", 0.07, 3)
+    assert (cfg.action_mode, cfg.head_speed, cfg.num_envs) == ("cartesian", 0.7, 3)

@@ -107,21 +107,6 @@ def test_diverging_env_resets_alone():
     assert env._step[1] == 0 and env._step[0] == 4
 
 
-def test_relative_actions_hold_a_pose_and_step_from_the_reference():
-    env = make(2, action_mode="relative", randomize=False, obs_noise=False)
-    env.reset(seed=0)
-    q0 = env.backend.qpos[:, :7].copy()
-    for _ in range(20):
-        env.step(np.zeros((2, 7)))
-    np.testing.assert_allclose(env.backend.qpos[:, :7], q0, atol=2e-3)  # zero action: the pose is held
-    target = q0 + np.array([0.0, 0.05, 0.0, -0.05, 0.0, 0.05, 0.0])
-    a = env.actions_for(target)
-    np.testing.assert_allclose(a[:, [1, 3, 5]], [[0.5, -0.5, 0.5]] * 2, atol=1e-3)  # 0.05 rad / 0.1 rad per unit
-    for _ in range(30):
-        env.step(env.actions_for(target))
-    np.testing.assert_allclose(env.backend.qpos[:, :7], target, atol=0.01)
-
-
 def test_absolute_actions_for_inverts_the_mapping():
     env = make(2)
     q = env.default_qpos + 0.2

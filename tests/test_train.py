@@ -19,10 +19,11 @@ from hmamp import config as config_io
 from hmamp.cli import main
 from hmamp.errors import UserError
 from hmamp.learn.checkpoint import load_checkpoint, save_checkpoint
-from hmamp.learn.config import (PRESETS, SCRATCH_INIT_STD, SCRATCH_ITERATIONS, SCRATCH_LEARNING_RATE, TrainConfig,
-                                preset, rl_noamp)
+from hmamp.learn.config import SCRATCH_INIT_STD, SCRATCH_ITERATIONS, SCRATCH_LEARNING_RATE, TrainConfig, rl_noamp
 from hmamp.learn.policy import load_policy, policy_from_checkpoint
-from hmamp.learn.runner import AMPRunner, mix_rewards
+from hmamp.learn.presets import PRESETS, preset
+from hmamp.learn.runner import AMPRunner
+from hmamp.learn.train import make_runner
 
 ROOT = Path(__file__).resolve().parents[1]
 MOTIONS = Path(__file__).resolve().parents[2] / "shared/datasets/hammer_motions"
@@ -62,15 +63,11 @@ def test_presets_and_strict_overrides(tmp_path):
         config_io.override(cfg, ["ppo.num_mini_batches=two"])
     with pytest.raises(UserError):
         preset("gpu")
-    assert train(["--set", "amp.history=0", "--out", str(tmp_path / "bad")]) == 2
+    assert train(["--set", "motion.history=0", "--out", str(tmp_path / "bad")]) == 2
 
 
 def test_reward_mixing_and_rl_noamp_has_no_discriminator():
-    r_g, r_s = torch.tensor([1.0, -2.0, 1e5]), torch.tensor([0.5, 0.0, 1.0])
-    assert torch.equal(mix_rewards(r_g, r_s, 0.6, 0.4), 0.6 * r_g + 0.4 * r_s)
-    assert torch.equal(mix_rewards(r_g, r_s, 0.6, 0.4, 0.02), 0.02 * (0.6 * r_g + 0.4 * r_s))
-
-    runner = AMPRunner(tiny_config(0.4), None, progress=False)
+    runner = make_runner(tiny_config(0.4), progress=False)
     stats = runner.collect()
     goal, style = runner.last_rollout["goal"], runner.last_rollout["style"]
     stored = runner.alg.storage.rewards.squeeze(-1)
@@ -79,8 +76,8 @@ def test_reward_mixing_and_rl_noamp_has_no_discriminator():
     assert (style >= 0).all() and (style <= 1).all() and float(style.abs().sum()) > 0
     assert 0.0 <= stats["reward/style"] <= 1.0
 
-    baseline = AMPRunner(tiny_config(0.0), None, progress=False)
-    assert baseline.amp is None
+    baseline = make_runner(tiny_config(0.0), progress=False)
+    assert baseline.style is None
     baseline.collect()
     torch.testing.assert_close(baseline.alg.storage.rewards.squeeze(-1), 0.6 * baseline.last_rollout["goal"])
     assert not any(k.startswith("amp/") for k in baseline.update())
@@ -89,14 +86,13 @@ def test_reward_mixing_and_rl_noamp_has_no_discriminator():
 def test_rl_noamp_removes_every_use_of_the_clips_and_nothing_else():
     cpu = config_io.override(preset("cpu"), ["env.start_pose_fraction=0.5"])
     base = rl_noamp(cpu)
-    assert base.style_weight == 0 and base.bc_steps == 0 and base.bc_anchor_steps == 0
+    assert base.style_weight == 0 and base.bc.steps == 0 and base.bc.anchor_steps == 0
     assert base.env.start_pose_fraction == 0
     # the clone is gone, so the actor starts from scratch and explores as a fresh learner
     assert (base.ppo.init_std, base.ppo.learning_rate) == (SCRATCH_INIT_STD, SCRATCH_LEARNING_RATE)
     assert base.num_iterations == max(cpu.num_iterations, SCRATCH_ITERATIONS)
-    assert cpu.bc_steps > 0 and cpu.style_weight > 0  # the preset itself is left alone
-    same = dataclasses.replace(base, style_weight=cpu.style_weight, bc_steps=cpu.bc_steps,
-                               bc_anchor_steps=cpu.bc_anchor_steps, env=cpu.env, num_iterations=cpu.num_iterations,
+    assert cpu.bc.steps > 0 and cpu.style_weight > 0  # the preset itself is left alone
+    same = dataclasses.replace(base, style_weight=cpu.style_weight, bc=cpu.bc, env=cpu.env, num_iterations=cpu.num_iterations,
                                ppo=dataclasses.replace(base.ppo, init_std=cpu.ppo.init_std,
                                                        learning_rate=cpu.ppo.learning_rate))
     assert same == cpu
@@ -118,25 +114,19 @@ def test_train_method_rl_noamp_saves_the_baseline_recipe(tmp_path, capsys):
     assert main(["train", "--out", str(out), "--resume", "--method", "rl-noamp"]) == 2
 
 
-def test_time_outs_are_bootstrapped_only_when_asked():
+def test_time_outs_are_bootstrapped():
     """Episodes of 3 steps in a 4-step rollout: the time-out at step 2 adds gamma * V(s) to the
-    stored reward by default (rsl-rl), nothing with ppo.bootstrap_timeouts=false."""
-    stored = {}
-    for bootstrap in (True, False):
-        runner = AMPRunner(config_io.override(tiny_config(0.0), ["env.episode_steps=3",
-                                                                 f"ppo.bootstrap_timeouts={str(bootstrap).lower()}"]),
-                           None, progress=False)
-        runner.collect()
-        stored[bootstrap] = runner.alg.storage.rewards.squeeze(-1) - 0.6 * runner.last_rollout["goal"]
-    assert (stored[True][2].abs() > 0).all() and (stored[True][[0, 1, 3]] == 0).all()
-    assert (stored[False] == 0).all()
+    stored reward (rsl-rl's bootstrapping), nothing elsewhere."""
+    runner = make_runner(config_io.override(tiny_config(0.0), ["env.episode_steps=3"]), progress=False)
+    runner.collect()
+    stored = runner.alg.storage.rewards.squeeze(-1) - 0.6 * runner.last_rollout["goal"]
+    assert (stored[2].abs() > 0).all() and (stored[[0, 1, 3]] == 0).all()
 
 
 def test_critic_learning_rate_steps_the_critic_at_its_own_rate():
     """One update (two minibatch Adam steps) at lr 1e-6 (actor) and 1e-2 (critic): an Adam step
     moves each weight by about its rate, so the critic's weights move ~1e4 times further."""
-    runner = AMPRunner(config_io.override(tiny_config(0.0), ["ppo.learning_rate=1e-6", "ppo.critic_learning_rate=1e-2"]),
-                       None, progress=False)
+    runner = make_runner(config_io.override(tiny_config(0.0), ["ppo.learning_rate=1e-6", "ppo.critic_learning_rate=1e-2"]), progress=False)
     before = [[p.detach().clone() for p in m.parameters()] for m in (runner.alg.actor, runner.alg.critic)]
     runner.collect()
     runner.update()
@@ -144,8 +134,7 @@ def test_critic_learning_rate_steps_the_critic_at_its_own_rate():
              for m, bs in zip((runner.alg.actor, runner.alg.critic), before)]
     assert moved[0] < 3e-6 and moved[1] > 5e-3
     with pytest.raises(UserError, match="ppo.critic_learning_rate"):
-        AMPRunner(config_io.override(tiny_config(0.0), ["ppo.critic_learning_rate=1e-3", "ppo.schedule=adaptive"]),
-                  None, progress=False)
+        make_runner(config_io.override(tiny_config(0.0), ["ppo.critic_learning_rate=1e-3", "ppo.schedule=adaptive"]), progress=False)
 
 
 def test_quick_run_writes_config_checkpoint_events_policy(tmp_path):
@@ -213,7 +202,7 @@ def test_mismatched_checkpoint_refused(tmp_path, capsys):
     state = load_checkpoint(out / "checkpoint.pt")
     state["obs_layout"] = state["obs_layout"][:-1]  # as if trained without the last observation group
     save_checkpoint(out / "checkpoint.pt", {k: v for k, v in state.items() if k not in ("format", "version")})
-    runner = AMPRunner(tiny_config(), None, progress=False)
+    runner = make_runner(tiny_config(), progress=False)
     with pytest.raises(UserError, match="observation layout"):
         runner.load(out / "checkpoint.pt")
     capsys.readouterr()
@@ -225,7 +214,7 @@ def test_mismatched_checkpoint_refused(tmp_path, capsys):
 
 
 def test_metrics_csv_grows_columns_and_drops_rows_after_checkpoint(tmp_path):
-    from hmamp.learn.runner import MetricsCSV
+    from hmamp.learn.logger import MetricsCSV
 
     path = tmp_path / "metrics.csv"
     log = MetricsCSV(path, keep_until=0)
@@ -242,7 +231,7 @@ def test_metrics_csv_grows_columns_and_drops_rows_after_checkpoint(tmp_path):
 
 
 def test_exported_policy_matches_the_trained_actor(tmp_path):
-    runner = AMPRunner(tiny_config(), None, progress=False)
+    runner = make_runner(tiny_config(), progress=False)
     runner.step()  # one update moves the weights and the observation normaliser off their initial values
     runner.export(tmp_path / "policy.pt")
     policy = load_policy(tmp_path / "policy.pt", obs_layout=runner.env.obs_layout)
@@ -253,147 +242,58 @@ def test_exported_policy_matches_the_trained_actor(tmp_path):
     assert float(runner.alg.get_policy().obs_normalizer.count) > 0
 
 
-def test_style_ramp_schedules_beta_and_the_stored_rewards():
-    cfg = config_io.override(tiny_config(0.4), ["style_ramp_start=2", "style_ramp_iterations=4"])
-    runner = AMPRunner(cfg, None, progress=False)
-    betas = []
-    for it in range(8):
-        runner.iteration = it
-        betas.append(runner.style_weight_now())
-    np.testing.assert_allclose(betas, [0, 0, 0, 0.1, 0.2, 0.3, 0.4, 0.4], atol=1e-12)
-    runner.iteration = 0
-    runner.collect()  # beta 0: the discriminator scores but PPO sees the goal reward only
-    torch.testing.assert_close(runner.alg.storage.rewards.squeeze(-1), 0.6 * runner.last_rollout["goal"])
-
-
-def test_stage2_switches_both_weights():
-    cfg = config_io.override(tiny_config(0.4), ["stage2_start=3", "stage2_goal_weight=0.3", "stage2_style_weight=1.0"])
-    runner = AMPRunner(cfg, None, progress=False)
-    runner.iteration = 2
-    assert (runner.goal_weight_now(), runner.style_weight_now()) == (0.6, 0.4)
-    runner.iteration = 3
-    assert (runner.goal_weight_now(), runner.style_weight_now()) == (0.3, 1.0)
-    runner.collect()
-    stored = runner.alg.storage.rewards.squeeze(-1)
-    torch.testing.assert_close(stored, 0.3 * runner.last_rollout["goal"] + 1.0 * runner.last_rollout["style"],
-                               rtol=1e-6, atol=1e-6)
-
-
-def test_style_steps_limits_the_style_reward_to_the_start_of_each_episode():
-    # 4-step rollouts: iteration 1 holds episode steps 0-3, iteration 2 steps 4-7 (no episode ends).
-    cfg = config_io.override(tiny_config(0.4), ["style_steps=6"])
-    runner = AMPRunner(cfg, None, progress=False)
-    runner.collect()
-    runner.alg.storage.clear()
-    assert float(runner.last_rollout["style"].sum()) > 0  # steps 0-3 keep their style reward
-    runner.collect()
-    style = runner.last_rollout["style"]
-    assert float(style[:2].sum()) > 0 and (style[2:] == 0).all()  # steps 4, 5 count; 6, 7 do not
-    stored = runner.alg.storage.rewards.squeeze(-1)
-    torch.testing.assert_close(stored, 0.6 * runner.last_rollout["goal"] + 0.4 * style, rtol=1e-6, atol=1e-6)
-
-
 def test_reference_starts_come_from_the_clips():
     cfg = config_io.override(tiny_config(0.4), ["env.start_pose_fraction=1.0"])
-    runner = AMPRunner(cfg, None, progress=False)
+    runner = make_runner(cfg, progress=False)
     assert runner.env.start_poses is not None and runner.env.start_poses.poses.shape[1] >= 5
     heights = runner.env.keypoints()[:, 6, 2] - runner.env.targets()[:, 2]
-    home = AMPRunner(tiny_config(0.4), None, progress=False)
+    home = make_runner(tiny_config(0.4), progress=False)
     home_height = home.env.keypoints()[:, 6, 2] - home.env.targets()[:, 2]
     assert np.abs(heights - home_height).max() > 0.02  # the episodes start along the clip's swing
 
 
-def test_knock_style_gate_scales_the_knock_by_the_episode_style():
-    cfg = config_io.override(tiny_config(0.4, num_envs=3), ["knock_style_gate=0.8"])
-    runner = AMPRunner(cfg, None, progress=False)
-    runner.collect()  # fills storage (4 steps); the gate is applied to made-up knocks below
-    runner.alg.storage.rewards.zero_()
-    runner._style_sum.zero_()
-    runner._style_count.zero_()
-    r_s = torch.tensor([[0.2, 0.5, 1.0], [0.4, 0.5, 0.0], [0.9, 0.1, 0.3], [0.5, 0.5, 0.5]])
-    force = np.array([[0.0, 0.0, 10.0], [100.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 50.0, 0.0]], np.float32)
-    done = np.array([[0, 0, 1], [1, 0, 0], [0, 0, 0], [0, 1, 0]], bool)
-    info = [({"reward_terms": {"force": force[t]}, "success": done[t]}, done[t]) for t in range(4)]
-    stats = runner._adjust_knocks(r_s, info, np.zeros((4, 3), np.int64), beta=0.4)  # the bonus is off
-    factor = lambda mean: 0.2 + 0.8 * mean  # noqa: E731
-    expected = torch.zeros(4, 3)
-    expected[0, 2] = 0.6 * 10.0 * (factor(1.0) - 1.0)  # env 2: knock on its first step, style 1.0
-    expected[1, 0] = 0.6 * 100.0 * (factor(0.3) - 1.0)  # env 0: mean of 0.2 and 0.4
-    expected[3, 1] = 0.6 * 50.0 * (factor(0.4) - 1.0)  # env 1: mean of 0.5, 0.5, 0.1, 0.5
-    torch.testing.assert_close(runner.alg.storage.rewards.squeeze(-1), expected, rtol=1e-5, atol=1e-5)
-    assert stats["reward/knock_style_factor"] == pytest.approx((factor(1.0) + factor(0.3) + factor(0.4)) / 3, rel=1e-5)
-    # episodes that ended start their mean afresh: env 2 restarted after step 0
-    assert runner._style_count.tolist() == [2.0, 0.0, 3.0]
-
-
 def test_reference_time_scale_plays_the_clips_slower():
-    fast = AMPRunner(tiny_config(0.4), None, progress=False)
-    slow = AMPRunner(config_io.override(tiny_config(0.4), ["amp.time_scale=2.5"]), None, progress=False)
-    assert slow.motion.dt == pytest.approx(fast.motion.dt / 2.5)
+    fast = make_runner(tiny_config(0.4), progress=False)
+    slow = make_runner(config_io.override(tiny_config(0.4), ["motion.time_scale=2.5"]), progress=False)
+    assert slow.style.motion.dt == pytest.approx(fast.style.motion.dt / 2.5)
     # 2.5x more reference frames per clip: the same swing spread over 2.5x the time
-    assert len(slow.motion.frames[0]) == pytest.approx(2.5 * len(fast.motion.frames[0]), rel=0.05)
+    assert len(slow.style.motion.frames[0]) == pytest.approx(2.5 * len(fast.style.motion.frames[0]), rel=0.05)
 
 
-def _knock_in_env0_at_step4(runner: AMPRunner, failure: bool = False) -> None:
-    """Zero the stored rewards, then apply the knock terms to two made-up steps of two envs:
-    env 0 (style 0.2, 0.6; mean 0.4) knocks (or fails) at its episode step 4, env 1 does not."""
-    runner.alg.storage.rewards.zero_()
-    runner._style_sum.zero_()
-    runner._style_count.zero_()
+def _knock_in_env0_at_step4(runner: AMPRunner, budget: float = 1.0) -> torch.Tensor:
+    """The knock payouts of two made-up steps of two envs: env 0 (style 0.2, 0.6; mean 0.4)
+    knocks at its episode step 4 (worth ``budget`` by the env's time budget), env 1 does not."""
+    runner.style.restart()
     r_s = torch.tensor([[0.2, 0.5], [0.6, 0.5]])
     ended = np.array([[False, False], [True, False]])
-    success, failed = (np.zeros_like(ended), ended) if failure else (ended, np.zeros_like(ended))
-    info = [({"reward_terms": {"force": np.zeros(2, np.float32)}, "success": success[t], "failure": failed[t]}, ended[t])
-            for t in range(2)]
-    runner._adjust_knocks(r_s, info, np.array([[3, 0], [4, 1]]), beta=0.4)
-
-
-def test_knock_style_bonus_pays_the_rest_of_the_episode_at_its_mean_style():
-    cfg = config_io.override(tiny_config(0.4, num_envs=2), ["knock_style_bonus=true", "env.episode_steps=10"])
-    runner = AMPRunner(cfg, None, progress=False)
-    runner.collect()
-    _knock_in_env0_at_step4(runner)
-    g = cfg.ppo.gamma
-    bonus = 0.4 * 0.4 * sum(g**k for k in range(1, 10 - 1 - 4 + 1))  # mean 0.4, 5 steps left after step 4
-    expected = torch.tensor([[0.0, 0.0], [bonus, 0.0], [0.0, 0.0], [0.0, 0.0]])  # 4-step storage, 2 used
-    torch.testing.assert_close(runner.alg.storage.rewards.squeeze(-1), expected, rtol=1e-5, atol=1e-6)
-
-
-def test_failure_style_bonus_pays_the_rest_of_the_episode_at_a_failure():
-    for options, pays in ((["failure_style_bonus=true"], True), (["knock_style_bonus=true"], False)):
-        cfg = config_io.override(tiny_config(0.4, num_envs=2), options + ["env.episode_steps=10"])
-        g = cfg.ppo.gamma
-        paid = 0.4 * 0.4 * sum(g**k for k in range(1, 10 - 1 - 4 + 1)) if pays else 0.0  # mean 0.4, 5 steps left
-        runner = AMPRunner(cfg, None, progress=False)
-        runner.collect()
-        _knock_in_env0_at_step4(runner, failure=True)
-        expected = torch.tensor([[0.0, 0.0], [paid, 0.0], [0.0, 0.0], [0.0, 0.0]])
-        torch.testing.assert_close(runner.alg.storage.rewards.squeeze(-1), expected, rtol=1e-5, atol=1e-6)
+    info = [({"success": ended[t], "knock_budget": np.full(2, budget)}, ended[t]) for t in range(2)]
+    return runner.style._knock_payouts(r_s, info, beta=0.4)
 
 
 def test_style_payout_knock_pays_the_whole_episode_style_at_the_knock_only():
     cfg = config_io.override(tiny_config(0.4, num_envs=2), ["style_payout=knock", "env.episode_steps=10"])
-    runner = AMPRunner(cfg, None, progress=False)
+    runner = make_runner(cfg, progress=False)
     runner.collect()
     assert (runner.last_rollout["style"] == 0).all()  # judged, but not paid per step
     torch.testing.assert_close(runner.alg.storage.rewards.squeeze(-1), 0.6 * runner.last_rollout["goal"])
-    _knock_in_env0_at_step4(runner)
     g = cfg.ppo.gamma
     payout = 0.4 * 0.4 * sum(g**k for k in range(10))  # mean 0.4 over a whole 10-step episode
-    expected = torch.tensor([[0.0, 0.0], [payout, 0.0], [0.0, 0.0], [0.0, 0.0]])
-    torch.testing.assert_close(runner.alg.storage.rewards.squeeze(-1), expected, rtol=1e-5, atol=1e-6)
+    expected = torch.tensor([[0.0, 0.0], [payout, 0.0]])
+    torch.testing.assert_close(_knock_in_env0_at_step4(runner), expected, rtol=1e-5, atol=1e-6)
     # inside a strike time budget the payout is not discounted by the knock's step, as the force term
-    runner.cfg.env.force_budget_steps = 3
-    _knock_in_env0_at_step4(runner)
-    torch.testing.assert_close(runner.alg.storage.rewards[1, 0, 0], torch.tensor(payout * g**-3), rtol=1e-5, atol=1e-6)
+    budgeted = make_runner(config_io.override(cfg, ["env.force_budget_steps=3"]), progress=False)
+    budget = budgeted.env.knock_budget(np.array([4]))[0]
+    assert budget == pytest.approx(g**-3)
+    torch.testing.assert_close(_knock_in_env0_at_step4(budgeted, budget)[1, 0], torch.tensor(payout * g**-3),
+                               rtol=1e-5, atol=1e-6)
 
 
 def test_recorded_windows_carry_their_episode_start_padding():
     """The padding count stored with each policy window is exactly its repeated first frame."""
-    cfg = config_io.override(tiny_config(num_envs=4), ["amp.history=8", "env.episode_steps=20", "num_steps_per_env=24"])
-    runner = AMPRunner(cfg, None, progress=False)
+    cfg = config_io.override(tiny_config(num_envs=4), ["motion.history=8", "env.episode_steps=20", "num_steps_per_env=24"])
+    runner = make_runner(cfg, progress=False)
     runner.collect()
-    buf, w = runner.amp.replay, cfg.amp.history + 1
+    buf, w = runner.style.amp.replay, cfg.motion.history + 1
     windows = buf.data[: buf.size].reshape(buf.size, w, -1)
     pad = buf.pad[: buf.size]
     assert set(pad.tolist()) == set(range(w - 1))  # two episodes: every padding from H - 1 to 0
@@ -405,16 +305,16 @@ def test_recorded_windows_carry_their_episode_start_padding():
 
 
 def test_upswing_height_and_head_features_reach_the_discriminator_and_the_starts():
-    cfg = config_io.override(tiny_config(0.4), ["amp.features=head", "amp.upswing_height=0.2",
+    cfg = config_io.override(tiny_config(0.4), ["motion.features=head", "motion.upswing_height=0.2",
                                                  "env.start_pose_fraction=1.0"])
-    runner = AMPRunner(cfg, None, progress=False)
-    whole = AMPRunner(config_io.override(tiny_config(0.4), ["env.start_pose_fraction=1.0"]), None, progress=False)
-    assert runner.feature_index == [14, 15, 16]  # the head's place relative to the target, m
-    assert len(runner.motion.frames[0]) < len(whole.motion.frames[0])  # the clip's start is cut
-    assert runner.motion.frames[0][0, 16] >= 0.2 > whole.motion.frames[0][0, 16]
+    runner = make_runner(cfg, progress=False)
+    whole = make_runner(config_io.override(tiny_config(0.4), ["env.start_pose_fraction=1.0"]), progress=False)
+    assert runner.style.feature_index == [14, 15, 16]  # the head's place relative to the target, m
+    assert len(runner.style.motion.frames[0]) < len(whole.style.motion.frames[0])  # the clip's start is cut
+    assert runner.style.motion.frames[0][0, 16] >= 0.2 > whole.style.motion.frames[0][0, 16]
     assert runner.env.start_poses.poses.shape[1] < whole.env.start_poses.poses.shape[1]  # starts: the cut clip
-    with pytest.raises(UserError, match="amp.upswing_height"):
-        AMPRunner(config_io.override(tiny_config(0.4), ["amp.upswing_height=-0.1"]), None, progress=False)
+    with pytest.raises(UserError, match="motion.upswing_height"):
+        make_runner(config_io.override(tiny_config(0.4), ["motion.upswing_height=-0.1"]), progress=False)
 
 
 def test_level_reference_starts_hold_the_hammer_face_down():
@@ -422,14 +322,14 @@ def test_level_reference_starts_hold_the_hammer_face_down():
 
     def start_pitches(option: str) -> np.ndarray:
         cfg = config_io.override(tiny_config(0.4, num_envs=16), ["env.start_pose_fraction=1.0", f"env.start_pose_pitch={option}"])
-        runner = AMPRunner(cfg, None, progress=False)
+        runner = make_runner(cfg, progress=False)
         axis = amp_features(runner.env.keypoints(), runner.env.targets())[:, 6:9]  # tool axis, strike plane
         return np.degrees(np.arctan2(axis[:, 2], axis[:, 0]))
 
     assert np.abs(start_pitches("level")).max() < 5.0  # deg
     assert np.abs(start_pitches("clip")).max() > 20.0
     with pytest.raises(UserError, match="start_pose_pitch"):
-        AMPRunner(config_io.override(tiny_config(0.4), ["env.start_pose_pitch=up"]), None, progress=False)
+        make_runner(config_io.override(tiny_config(0.4), ["env.start_pose_pitch=up"]), progress=False)
 
 
 def test_a_cartesian_run_trains_and_its_policy_evaluates_with_six_actions(tmp_path, capsys):
@@ -444,7 +344,7 @@ def test_a_cartesian_run_trains_and_its_policy_evaluates_with_six_actions(tmp_pa
 
 def test_loading_a_policy_leaves_the_global_random_stream_alone(tmp_path):
     """The time-to-skill benchmark loads the exported policy mid-run: training must go on as without."""
-    runner = AMPRunner(tiny_config(), None, progress=False)
+    runner = make_runner(tiny_config(), progress=False)
     runner.export(tmp_path / "policy.pt")
     torch.manual_seed(123)
     want = torch.rand(3)

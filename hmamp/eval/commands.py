@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from pathlib import Path
 
 from hmamp.errors import UserError
@@ -46,22 +45,13 @@ def check_output_file(path: str | None, option: str) -> None:
         raise UserError(e.what, f"{option} {path}") from None
 
 
-def eval_env_config(num_envs: int, clean: bool):
-    from hmamp.sim.env import EnvConfig
-
-    cfg = dataclasses.replace(EnvConfig(), num_envs=num_envs)
-    if clean:
-        cfg = dataclasses.replace(cfg, randomize=False, obs_noise=False)
-    return cfg
-
-
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from hmamp.eval import evaluate as ev
     from hmamp.fileio import write_json, write_text
 
     check_output_file(args.json, "--json")
     check_output_file(args.csv, "--csv")
-    env_cfg = eval_env_config(min(args.envs, args.trials), args.clean)
+    env_cfg = ev.eval_env_config(min(args.envs, args.trials), args.clean)
     controller, source, env_cfg = ev.setup_controller(args.method, env_cfg, args.run, args.policy)
     humans = ev.human_head_paths(args.motions, args.human_from)
     placements = ev.nail_placements(env_cfg, args.trials, args.seed)

@@ -21,9 +21,7 @@ LEARNED = ("hmamp", "rl-noamp")
 
 def evaluate_method(method: str, args: argparse.Namespace, humans, policy: str | None = None) -> dict:
     """Evaluate one method with the demo's settings; the ``hmamp evaluate --json`` document."""
-    from hmamp.eval.commands import eval_env_config
-
-    env_cfg = eval_env_config(min(args.envs, args.trials), args.clean)
+    env_cfg = ev.eval_env_config(min(args.envs, args.trials), args.clean)
     controller, source, env_cfg = ev.setup_controller(method, env_cfg, policy=policy)
     placements = ev.nail_placements(env_cfg, args.trials, args.seed)
     trials = ev.run_trials(controller, env_cfg, placements, args.seed, humans, desc=f"demo {method}")
@@ -32,8 +30,9 @@ def evaluate_method(method: str, args: argparse.Namespace, humans, policy: str |
 
 def train_runs(runs_dir: Path, iterations: int | None) -> dict[str, Path]:
     """Retrain both learned methods (``cpu`` preset, built-in clip) into ``runs_dir/<method>``."""
-    from hmamp.learn.config import preset, rl_noamp, validate
-    from hmamp.learn.runner import start_run
+    from hmamp.learn.config import rl_noamp
+    from hmamp.learn.presets import preset
+    from hmamp.learn.train import start_run
 
     runs = {}
     for method in LEARNED:
@@ -42,7 +41,7 @@ def train_runs(runs_dir: Path, iterations: int | None) -> dict[str, Path]:
             cfg.num_iterations = iterations
         out = runs_dir / method
         print(f"demo: training {method} into {out} ({cfg.num_iterations} iterations)")
-        runner = start_run(validate(cfg), out)
+        runner = start_run(cfg, out)
         runner.learn()
         runs[method] = out
     return runs

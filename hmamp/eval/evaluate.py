@@ -134,7 +134,7 @@ def make_controller(method: str, env_obs_layout, run: str | None = None, policy:
     return PolicyController(load_policy_file(path, env_obs_layout)), str(path)
 
 
-ACTION_SETTINGS = ("action_mode", "action_scale", "relative_scale", "action_clip", "head_speed", "turn_rate", "null_gain")
+ACTION_SETTINGS = ("action_mode", "action_scale", "action_clip", "head_speed", "turn_rate", "null_gain")
 
 
 def with_policy_actions(env_cfg, controller):
@@ -158,6 +158,17 @@ def setup_controller(method: str, env_cfg, run: str | None = None, policy: str |
         layout = HammerEnv(dataclasses.replace(env_cfg, num_envs=1)).obs_layout
         check_layout(controller.policy.obs_layout, layout, source)
     return controller, source, env_cfg
+
+
+def eval_env_config(num_envs: int, clean: bool):
+    """The evaluation env: the default :class:`EnvConfig` (randomisation and observation noise on
+    as in training), or with both off when ``clean``."""
+    from hmamp.sim.env import EnvConfig
+
+    cfg = dataclasses.replace(EnvConfig(), num_envs=num_envs)
+    if clean:
+        cfg = dataclasses.replace(cfg, randomize=False, obs_noise=False)
+    return cfg
 
 
 def nail_placements(env_cfg, n: int, seed: int) -> np.ndarray:

@@ -12,7 +12,6 @@ Figures (PNG, matplotlib Agg):
 
 from __future__ import annotations
 
-import csv
 import html
 import json
 import math
@@ -26,6 +25,7 @@ import numpy as np
 
 from hmamp.errors import UserError
 from hmamp.fileio import ensure_writable_dir
+from hmamp.learn.logger import read_metrics
 
 # SPEC section 8: the authors' Table I, in their units (only ratios carry over).
 AUTHORS_TABLE = {
@@ -66,27 +66,6 @@ def load_eval(path: str | Path) -> dict[str, Any]:
     if not isinstance(doc, dict) or doc.get("format") != "hmamp-eval" or "summary" not in doc:
         raise UserError("not an hmamp evaluation file (write one with hmamp evaluate --json)", str(p))
     return doc
-
-
-def read_metrics_csv(run_dir: str | Path) -> dict[str, np.ndarray] | None:
-    """The trainer's ``metrics.csv`` of a run as named float columns; None when there is none."""
-    p = Path(run_dir) / "metrics.csv"
-    if not p.is_file():
-        return None
-    with open(p, newline="") as f:
-        rows = list(csv.DictReader(f))
-    if not rows:
-        return None
-    cols: dict[str, np.ndarray] = {}
-    for name in rows[0]:
-        vals = []
-        for r in rows:
-            try:
-                vals.append(float(r.get(name) or "nan"))
-            except ValueError:
-                vals.append(float("nan"))
-        cols[name] = np.asarray(vals)
-    return cols
 
 
 def find_column(cols: dict[str, np.ndarray], role: str) -> str | None:
@@ -192,7 +171,7 @@ def fig_curves(runs: Sequence[str | Path], roles: tuple[str, str], titles: tuple
     """Two panels of training curves (``roles`` of CURVE_COLUMNS) over the runs' iterations."""
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
-    logs = [(Path(r).name, read_metrics_csv(r)) for r in runs]
+    logs = [(Path(r).name, read_metrics(r)) for r in runs]
     for ax, role, title in zip(axes, roles, titles):
         drawn = False
         for name, cols in logs:

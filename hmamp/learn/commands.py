@@ -43,8 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hmamp.learn.config import preset, rl_noamp, validate
-    from hmamp.learn.runner import resume_run, start_run
+    from hmamp.learn.config import rl_noamp
+    from hmamp.learn.presets import preset
+    from hmamp.learn.train import resume_run, start_run
 
     if args.resume:
         changed = [flag for flag, value in (("--preset", args.preset), ("--motions", args.motions),
@@ -64,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
             cfg = rl_noamp(cfg)
         cfg = config_io.override(cfg, args.set)
         if args.motions is not None:
-            cfg.motions = [str(m) for m in args.motions]
+            cfg.motion.clips = [str(m) for m in args.motions]
         if args.style_weight is not None:
             cfg.style_weight = args.style_weight
         if args.num_envs is not None:
@@ -73,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
             cfg.num_iterations = args.iterations
         if args.seed is not None:
             cfg.seed = args.seed
-        runner = start_run(validate(cfg), args.out, progress=not args.no_progress)
+        runner = start_run(cfg, args.out, progress=not args.no_progress)
     last = runner.learn()
     success = last.get("episode/success")
     print(f"trained {runner.iteration} iterations, {runner.total_steps} env steps in {runner.elapsed_s:.0f} s"

@@ -1,9 +1,7 @@
 """``HammerEnv``: N Kinova Gen3 arms with a hammer, one nail each, stepped together on CPU MuJoCo.
 
 Control (SPEC 5): the policy's action ``a`` (N, 7) gives joint targets
-``q_des = default + 0.5 * a`` (clipped to the joint ranges), or with ``action_mode="relative"``
-``q_des = q_ref + 0.1 * a`` (a step from the current reference, below); with
-``action_mode="cartesian"`` ``a`` (N, 6) is the head's twist, which moves the reference at the
+``q_des = default + 0.5 * a`` (clipped to the joint ranges); with ``action_mode="cartesian"`` ``a`` (N, 6) is the head's twist, which moves the reference at the
 joint velocities of :mod:`hmamp.sim.task_space`. A joint PD servo in MuJoCo
 (``kp*(q_ref - q) - kd*qd``, gravity compensation added, total clamped to 39/9 N*m) runs at every
 0.002 s substep; the policy acts at 50 Hz (10 substeps).
@@ -42,7 +40,7 @@ force, impulse, energy and peak speeds are accumulated over the substeps from th
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
@@ -76,83 +74,118 @@ def obs_layout(action_dim: int = 7) -> tuple[tuple[str, int], ...]:
 
 @dataclass
 class EnvConfig:
-    """Environment settings (SI units). Saved with every training run."""
+    """Environment settings (SI units). Saved with every training run.
+
+    Attributes:
+        num_envs: environments stepped together.
+        episode_steps: control steps per episode at most (152 = 3 s).
+        control_dt: s, the policy's period (50 Hz).
+        timestep: s, physics substep (contact figures depend on it).
+        gains: "tracking" (stiff, well damped, the default) or "paper" (the authors' soft gains).
+        speed_limits: the Gen3's joint speed and acceleration limits (module docstring).
+        randomize: friction of hammer head and nail, PD gain scale, per episode.
+        friction_range: the friction range.
+        gain_scale_range: the PD gain scale range.
+        obs_noise: uniform observation noise.
+        noise_pos: m, +- on Cartesian positions.
+        noise_joint: rad, +- on joint positions.
+        nail_x: m, the nail region in the robot base frame.
+        nail_y: m.
+        action_mode: "absolute": q_des = default + action_scale * a (SPEC 5). "cartesian":
+            a (N, 6) is the head's velocity (head_speed m/s per unit, world frame) and the
+            hammer's angular velocity (turn_rate rad/s per unit), turned into joint velocities
+            of the reference by :mod:`hmamp.sim.task_space`: a straight strike is one action.
+        action_scale: rad per unit action, absolute mode.
+        head_speed: m/s per unit action, cartesian mode.
+        turn_rate: rad/s per unit action, cartesian mode.
+        null_gain: 1/s, cartesian mode: the arm's posture drifts back toward home.
+        action_clip: actions are clipped to +- this.
+        knock_force: N, peak head-nail force over the substeps that counts as a knock.
+        w_force: weight of the force term min(F / force_scale, 1).
+        force_scale: N, F_d.
+        force_budget_steps: a time budget for the strike: a knock at step t <= budget is paid
+            reward_gamma**-t, so that to a return discounted by that gamma a knock anywhere
+            inside the budget is worth the same and the backswing costs nothing (SPEC 3).
+            0 turns it off. :meth:`HammerEnv.knock_budget` is the one place it is computed.
+        reward_gamma: the learner's discount, for the budget; the trainer sets it to PPO's.
+        w_distance: weight of r_d = 1 - tanh(d).
+        w_torque: penalty per (N*m)^2, summed over joints.
+        w_action_rate: penalty per squared action change.
+        w_termination: penalty on a failure.
+        start_pose_fraction: reference state initialisation: this fraction of episodes starts
+            in a pose of the table given to :meth:`HammerEnv.set_start_poses`
+            (:func:`hmamp.sim.start_poses.motion_start_poses` makes it from the clips).
+        start_pose_velocity: ... and moving, with the table's joint velocities (scaled down as a
+            whole to the speed limits): starts in mid-swing.
+        start_pose_pitch: the hammer's pitch in those poses: "clip" as the reference holds it,
+            "level" face down (only the head's place from the reference).
+        threads: MuJoCo threads (0: one per CPU core).
+    """
 
     num_envs: int = 64
     episode_steps: int = 152
-    control_dt: float = 0.02  # s
-    timestep: float = 0.002  # s, physics substep (contact figures depend on it)
-    gains: Literal["tracking", "paper"] = "tracking"
+    control_dt: float = 0.02
+    timestep: float = 0.002
+    gains: str = "tracking"
     speed_limits: bool = True
-    randomize: bool = True  # friction of hammer head and nail, PD gain scale, per episode
+    randomize: bool = True
     friction_range: tuple[float, float] = (0.5, 1.25)
     gain_scale_range: tuple[float, float] = (0.9, 1.1)
     obs_noise: bool = True
-    noise_pos: float = 0.01  # m, uniform +-, Cartesian positions
-    noise_joint: float = 0.02  # rad, uniform +-, joint positions
-    nail_x: tuple[float, float] = (0.45, 0.75)  # m, robot base frame
-    nail_y: tuple[float, float] = (-0.2, 0.2)  # m
-    # "absolute": q_des = default + action_scale * a (SPEC 5). "relative": q_des = q_ref +
-    # relative_scale * a, a step from where the rate-limited reference stands, so a zero action
-    # holds the pose: a reference start is kept instead of pulled home, and the policy commands
-    # the motion (up to the speed limits) rather than a place the servo lags behind.
-    # "cartesian": a (N, 6) is the head's velocity (head_speed m/s per unit, world frame) and the
-    # hammer's angular velocity (turn_rate rad/s per unit), turned into joint velocities of the
-    # reference by hmamp.sim.task_space: a straight strike is one constant action.
-    action_mode: Literal["absolute", "relative", "cartesian"] = "absolute"
-    action_scale: float = 0.5  # rad per unit action, absolute mode
-    relative_scale: float = 0.1  # rad per unit action, relative mode
-    head_speed: float = 1.0  # m/s per unit action, cartesian mode
-    turn_rate: float = 2.0  # rad/s per unit action, cartesian mode
-    null_gain: float = 1.0  # 1/s, cartesian mode: the arm's posture drifts back toward home
+    noise_pos: float = 0.01
+    noise_joint: float = 0.02
+    nail_x: tuple[float, float] = (0.45, 0.75)
+    nail_y: tuple[float, float] = (-0.2, 0.2)
+    action_mode: str = "absolute"
+    action_scale: float = 0.5
+    head_speed: float = 1.0
+    turn_rate: float = 2.0
+    null_gain: float = 1.0
     action_clip: float = 10.0
-    knock_force: float = 20.0  # N, peak head-nail force over the substeps that counts as a knock
+    knock_force: float = 20.0
     w_force: float = 1e5
-    # A time budget for the strike: a knock at step t <= budget is paid force_budget_gamma**-t, so
-    # that to a return discounted by that gamma a knock anywhere inside the budget is worth the
-    # same and the backswing costs nothing (SPEC 3). 0 turns it off.
+    force_scale: float = 100.0
     force_budget_steps: int = 0
-    # "dense": r_d = 1 - tanh(d) every step (SPEC 3). "potential": the same r_d as a potential,
-    # w_d * (gamma * r_d(s') - r_d(s)): it pulls the head toward the nail without paying for
-    # hovering there, and it leaves the optimal policy (e.g. a backswing) unchanged.
-    distance_reward: Literal["dense", "potential"] = "dense"
-    reward_gamma: float = 0.99  # the learner's discount (budget, potential); the trainer sets it
-    # Training curriculum: this fraction of episodes starts with the head straight above the nail
-    # (start_height above its head, m) instead of at home, so knocks are found early.
-    start_near_nail: float = 0.0
-    start_height: tuple[float, float] = (0.03, 0.25)
-    # Reference state initialisation: this fraction of episodes starts at rest in a pose of the
-    # table given to HammerEnv.set_start_poses (the trainer makes it from the motion clips).
-    start_pose_fraction: float = 0.0
-    # ... and moving: the table's joint velocities too (the reference's, scaled down as a whole to
-    # the speed limits), so these episodes start in mid-swing, e.g. on the way down to the nail.
-    start_pose_velocity: bool = False
-    # The hammer's pitch in those poses: "clip" as the reference holds it, "level" face down
-    # (only the head's place from the reference: the turn a person gives the hammer is beyond the
-    # arm's wrist, so a policy that follows the head's path never holds the clips' pitch).
-    start_pose_pitch: Literal["clip", "level"] = "clip"
+    reward_gamma: float = 0.99
     w_distance: float = 1.0
-    force_scale: float = 100.0  # N, F_d
-    w_torque: float = 0.0  # penalty per (N*m)^2, summed over joints
-    w_action_rate: float = 0.0  # penalty per squared action change
-    w_termination: float = 0.0  # penalty on a failure
-    threads: int = 0  # 0: one per CPU core
+    w_torque: float = 0.0
+    w_action_rate: float = 0.0
+    w_termination: float = 0.0
+    start_pose_fraction: float = 0.0
+    start_pose_velocity: bool = False
+    start_pose_pitch: str = "clip"
+    threads: int = 0
+
+
+def check_config(cfg: EnvConfig) -> EnvConfig:
+    """Refuse settings the env cannot run, with a one-line error naming the field."""
+    nsub = cfg.control_dt / cfg.timestep if cfg.timestep > 0 else 0.0
+    checks = [
+        (cfg.num_envs >= 1, "env.num_envs", "must be >= 1"),
+        (cfg.episode_steps >= 1, "env.episode_steps", "must be >= 1"),
+        (cfg.timestep > 0 and abs(nsub - round(nsub)) <= 1e-6 and round(nsub) >= 1, "env.control_dt",
+         f"must be a whole multiple of env.timestep ({cfg.timestep})"),
+        (cfg.gains in ("tracking", "paper"), "env.gains", "must be 'tracking' or 'paper'"),
+        (cfg.action_mode in ("absolute", "cartesian"), "env.action_mode", "must be 'absolute' or 'cartesian'"),
+        (cfg.head_speed > 0 and cfg.turn_rate > 0, "env.head_speed", "head_speed and turn_rate must be > 0"),
+        (cfg.null_gain >= 0, "env.null_gain", "must be >= 0 (1/s)"),
+        (cfg.force_budget_steps >= 0, "env.force_budget_steps", "must be >= 0"),
+        (0.0 <= cfg.start_pose_fraction <= 1.0, "env.start_pose_fraction", "must be in [0, 1]"),
+        (cfg.start_pose_pitch in ("clip", "level"), "env.start_pose_pitch", "must be 'clip' or 'level'"),
+        (cfg.threads >= 0, "env.threads", "must be >= 0"),
+    ]
+    for ok, where, what in checks:
+        if not ok:
+            raise UserError(f"{what}, got {getattr(cfg, where.split('.')[1])!r}", where)
+    return cfg
 
 
 class HammerEnv:
     """Batched hammering environments with per-env auto-reset. Arrays are float32 numpy."""
 
     def __init__(self, cfg: EnvConfig | None = None, seed: int = 0, backend: PhysicsBackend | None = None) -> None:
-        self.cfg = cfg = cfg or EnvConfig()
-        if cfg.num_envs < 1:
-            raise UserError(f"num_envs must be >= 1, got {cfg.num_envs}", "num_envs")
+        self.cfg = cfg = check_config(cfg or EnvConfig())
         nsub = cfg.control_dt / cfg.timestep
-        if cfg.timestep <= 0 or abs(nsub - round(nsub)) > 1e-6 or round(nsub) < 1:
-            raise UserError("control_dt must be a whole multiple of timestep", f"control_dt={cfg.control_dt}, timestep={cfg.timestep}")
-        if cfg.gains not in ("tracking", "paper"):
-            raise UserError(f"gains must be 'tracking' or 'paper', got {cfg.gains!r}", "gains")
-        if cfg.action_mode not in ("absolute", "relative", "cartesian"):
-            raise UserError(f"action_mode must be 'absolute', 'relative' or 'cartesian', got {cfg.action_mode!r}", "action_mode")
         self.nsub = int(round(nsub))
         model = load_model()
         model.opt.timestep = cfg.timestep
@@ -202,9 +235,7 @@ class HammerEnv:
         self._step = np.zeros(n, np.int64)
         self._return = np.zeros(n)
         self._nail_xy = np.zeros((n, 2))
-        self._near_table: tuple[np.ndarray, np.ndarray] | None = None
         self.start_poses = None  # a hmamp.sim.start_poses.StartPoses, see set_start_poses
-        self._closeness = np.zeros(n)
         self._obs_noise_q = np.zeros((n, 7))
         self.reset()
 
@@ -240,10 +271,6 @@ class HammerEnv:
         self.backend.set_geom_friction(ids, self._friction_geoms, friction)
         home = np.tile(self._home, (k, 1))
         qd = np.zeros((k, 7))
-        if cfg.start_near_nail > 0:
-            near = self.rng.random(k) < cfg.start_near_nail
-            if near.any():
-                home[near] = self._near_nail_pose(nail_xy[near])
         if cfg.start_pose_fraction > 0 and self.start_poses is not None:
             ref = self.rng.random(k) < cfg.start_pose_fraction
             if ref.any():
@@ -271,31 +298,6 @@ class HammerEnv:
         """Use ``start_poses`` (:class:`hmamp.sim.start_poses.StartPoses`) for the fraction
         ``cfg.start_pose_fraction`` of the episodes that start from now on."""
         self.start_poses = start_poses
-
-    def _near_nail_pose(self, nail_xy: np.ndarray) -> np.ndarray:
-        """Joint angles (k, 7) with the head roughly above each nail: the nearest of a table of
-        IK solutions over the nail region and start heights, made once (about a second)."""
-        if self._near_table is None:
-            from hmamp.sim.scripted import solve_ik
-
-            cfg = self.cfg
-            xs = np.linspace(*cfg.nail_x, 7)
-            ys = np.linspace(*cfg.nail_y, 9)
-            hs = np.linspace(*cfg.start_height, 4)
-            keys, poses = [], []
-            for x in xs:
-                for y in ys:
-                    q = self._home.copy()
-                    for h in hs[::-1]:  # from high to low, warm-started
-                        q = solve_ik(self.model, np.array([x, y, NAIL_HEAD_Z + h]), q)
-                        keys.append((x, y, h))
-                        poses.append(q.copy())
-            self._near_table = (np.array(keys), np.array(poses))
-        keys, poses = self._near_table
-        h = self.rng.uniform(*self.cfg.start_height, len(nail_xy))
-        query = np.column_stack([nail_xy, h])
-        idx = np.argmin(((keys[None] - query[:, None]) ** 2).sum(-1), axis=1)
-        return poses[idx]
 
     # -- step -------------------------------------------------------------------------------
     def _check_actions(self, actions: Any) -> np.ndarray:
@@ -346,9 +348,7 @@ class HammerEnv:
         inverse of the action mapping (``cfg.action_mode``), for planners that drive the env."""
         q_target = np.asarray(q_target, np.float64)
         if self.cfg.action_mode == "cartesian":
-            raise ValueError("joint targets have no cartesian action: use action_mode 'absolute' or 'relative'")
-        if self.cfg.action_mode == "relative":
-            return ((q_target - self._q_ref) / self.cfg.relative_scale).astype(np.float32)
+            raise ValueError("joint targets have no cartesian action: use action_mode 'absolute'")
         return ((q_target - self._home) / self.cfg.action_scale).astype(np.float32)
 
     def step(self, actions: Any):
@@ -360,10 +360,7 @@ class HammerEnv:
             qd = joint_velocities(self._head_jacobian(self._q_ref), twist, self._q_ref, self._home, cfg.null_gain)
             self._reference_velocity(qd)
         else:
-            if cfg.action_mode == "relative":
-                q_des = self._q_ref + cfg.relative_scale * a_clip
-            else:
-                q_des = self._home + cfg.action_scale * a_clip
+            q_des = self._home + cfg.action_scale * a_clip
             self._reference(np.clip(q_des, self._q_lo, self._q_hi))
         if cfg.speed_limits:
             # The servo set point integrates v_ref in MuJoCo; leading it by kd/kp*v_ref makes the
@@ -400,15 +397,10 @@ class HammerEnv:
         truncated = (timeout | diverged) & ~terminated
 
         dist = np.linalg.norm(head - nail, axis=1)
-        budget = cfg.reward_gamma ** -np.minimum(self._step - 1, cfg.force_budget_steps)
-        closeness = 1.0 - np.tanh(dist)
-        if cfg.distance_reward == "potential":
-            r_distance = cfg.reward_gamma * closeness - self._closeness
-        else:
-            r_distance = closeness
+        budget = self.knock_budget(self._step - 1)
         terms = {
             "force": cfg.w_force * np.minimum(peak_force / cfg.force_scale, 1.0) * budget,
-            "distance": cfg.w_distance * r_distance,
+            "distance": cfg.w_distance * (1.0 - np.tanh(dist)),
             "torque": -cfg.w_torque * (tau.mean(axis=1) ** 2).sum(axis=1),
             "action_rate": -cfg.w_action_rate * ((a - self._prev_action) ** 2).sum(axis=1),
             "termination": -cfg.w_termination * failure.astype(np.float64),
@@ -422,6 +414,7 @@ class HammerEnv:
 
         info: dict[str, Any] = {
             "reward_terms": terms,
+            "knock_budget": budget,  # what a knock in this step is worth, relative to one at step 0
             "success": success,
             "failure": failure,
             # which contact ended a failed episode (several can in one step)
@@ -456,6 +449,11 @@ class HammerEnv:
         obs = self._observe()
         return obs, reward.astype(np.float32), terminated, truncated, info
 
+    def knock_budget(self, step: np.ndarray) -> np.ndarray:
+        """The strike time budget's factor ``reward_gamma**-min(step, force_budget_steps)`` for a
+        knock at episode ``step`` (0-based): 1 without a budget."""
+        return self.cfg.reward_gamma ** -np.minimum(np.asarray(step), self.cfg.force_budget_steps)
+
     # -- observations --------------------------------------------------------------------
     @property
     def episode_step(self) -> np.ndarray:
@@ -476,7 +474,6 @@ class HammerEnv:
         s = be.sensordata
         head = s[:, self._s_kp[6]].copy()
         nail = s[:, self._s_nail].copy()
-        self._closeness = 1.0 - np.tanh(np.linalg.norm(head - nail, axis=1))  # the potential of this state
         q = be.qpos[:, :7] - self._home
         if cfg.obs_noise:
             head += self.rng.uniform(-cfg.noise_pos, cfg.noise_pos, (n, 3))

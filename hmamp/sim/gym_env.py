@@ -84,8 +84,3 @@ class HammerVectorEnv(gym.vector.VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         self.env.close()
-
-
-def register() -> None:
-    if "hmamp/Hammer-v0" not in gym.registry:
-        gym.register(id="hmamp/Hammer-v0", entry_point="hmamp.sim.gym_env:HammerGymEnv", max_episode_steps=None)

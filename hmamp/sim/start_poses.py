@@ -4,7 +4,8 @@ A table of joint angles, one per (nail distance, reference frame), that put the 
 where the reference puts it relative to the point struck, with the hammer pitched as the
 reference's tool axis. Nails anywhere on the table are served by turning joint 1 (a vertical
 axis through the base origin) toward the nail, so the table needs only the nail's distance.
-Training episodes can start from these poses (``EnvConfig.start_pose_fraction``): the learner
+:func:`motion_start_poses` makes the table from the motion clips of a run (both halves of the
+concept live here). Training episodes can start from these poses (``EnvConfig.start_pose_fraction``): the learner
 then meets the raised, wound-up states of a human swing from the first iteration. With the
 reference's head velocities given, the table also holds the joint velocities that move the hammer
 as the reference does there (``EnvConfig.start_pose_velocity``): starts in mid-swing.
@@ -22,6 +23,9 @@ from hmamp.sim.scripted import solve_ik
 from hmamp.sim.task_space import HeadJacobian, joint_velocities
 
 MAX_POSITION_ERROR = 0.02  # m: reference frames the arm cannot reach closer than this are dropped
+MIN_HEAD_HEIGHT = 0.05  # m above the nail: lower frames would start on (or in) the nail
+FRAME_STRIDE = 2  # every other 50 Hz frame: neighbours differ by millimetres
+NUM_RADII = 6  # nail distances in the table
 
 
 @dataclass
@@ -110,3 +114,32 @@ def reference_start_poses(model: mujoco.MjModel, head_offsets: np.ndarray, pitch
         velocities = np.array([[joint_velocity(jacobian, poses[i, m], head_velocities[m], rates[m]) for m in keep]
                                for i in range(len(radii))]).reshape(len(radii), len(keep), 7)
     return StartPoses(radii, poses[:, keep], keep, yaw_sign, velocities)
+
+
+def motion_start_poses(model: mujoco.MjModel, env_cfg, clips, time_scale: float = 1.0) -> StartPoses:
+    """The arm's poses for the frames of ``clips`` (loaded :class:`hmamp.motion.clip.Clip`; head
+    >= ``MIN_HEAD_HEIGHT`` above the strike point, at the control rate), for nails across
+    ``env_cfg``'s nail region (:class:`hmamp.sim.env.EnvConfig`), with the joint velocities of the
+    clips played ``time_scale`` times slower; the hammer pitched as ``env_cfg.start_pose_pitch``."""
+    from hmamp.motion.dataset import clip_features
+    from hmamp.sim.env import NAIL_HEAD_Z
+
+    dt = env_cfg.control_dt
+    frames, head_velocity, pitch_rate = [], [], []
+    for clip in clips:
+        f = clip_features(clip, dt)
+        frames.append(f)
+        head_velocity.append(np.gradient(f[:, 14:17], dt, axis=0) / time_scale)
+        pitch_rate.append(np.gradient(np.unwrap(tool_pitch(f[:, 6:9])), dt) / time_scale)
+    frames, head_velocity, pitch_rate = (np.concatenate(x) for x in (frames, head_velocity, pitch_rate))
+    keep = np.flatnonzero(frames[:, 16] >= MIN_HEAD_HEIGHT)[::FRAME_STRIDE]
+    x_lo, x_hi = env_cfg.nail_x
+    y_far = max(abs(env_cfg.nail_y[0]), abs(env_cfg.nail_y[1]))
+    y_near = 0.0 if env_cfg.nail_y[0] <= 0.0 <= env_cfg.nail_y[1] else min(abs(env_cfg.nail_y[0]), abs(env_cfg.nail_y[1]))
+    radii = np.linspace(np.hypot(x_lo, y_near), np.hypot(x_hi, y_far), NUM_RADII)
+    if env_cfg.start_pose_pitch == "level":  # the hammer face down, not turning: the head's path only
+        pitch, pitch_rate = np.zeros(len(frames)), np.zeros(len(frames))
+    else:
+        pitch = tool_pitch(frames[:, 6:9])
+    return reference_start_poses(model, frames[keep, 14:17], pitch[keep], radii, NAIL_HEAD_Z,
+                                 head_velocity[keep], pitch_rate[keep])

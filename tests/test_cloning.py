@@ -1,4 +1,4 @@
-"""Behaviour-cloning warm start: the clip tracker swings and knocks in the real sim, and the
+"""Behaviour cloning (the opt-in accelerator): the clip tracker swings and knocks in the real sim, and the
 actor fitted to it reproduces its actions."""
 
 from __future__ import annotations
@@ -10,19 +10,20 @@ from tensordict import TensorDict
 
 from hmamp import config as config_io
 from hmamp.errors import UserError
-from hmamp.learn.config import preset
-from hmamp.learn.runner import AMPRunner
-from hmamp.learn.warm_start import ClipTracker, behaviour_clone, clip_head_paths, demonstrations
+from hmamp.learn.cloning import ClipTracker, behaviour_clone, clip_head_paths, demonstrations
+from hmamp.learn.presets import preset
+from hmamp.learn.train import make_runner
+from hmamp.motion.clip import reference_clips
 from hmamp.sim.env import EnvConfig, HammerEnv
 
 TINY = ["env.num_envs=4", "num_steps_per_env=4", "ppo.num_learning_epochs=1", "ppo.num_mini_batches=2", "amp.batch_size=64",
         "amp.num_updates=1", "amp.replay_size=2000", "torch_threads=1", "num_iterations=2"]
-CARTESIAN = ["env.action_mode=cartesian", "amp.upswing_height=0.275", "amp.time_scale=3"]
+CARTESIAN = ["env.action_mode=cartesian", "motion.upswing_height=0.275", "motion.time_scale=3"]
 
 
 def tracker_env(n: int) -> tuple[HammerEnv, ClipTracker]:
     env = HammerEnv(EnvConfig(num_envs=n, action_mode="cartesian", obs_noise=False, randomize=False), seed=3)
-    paths = clip_head_paths([], 0.275, env.cfg.control_dt / 3.0)  # the built-in clip, slowed 3x
+    paths = clip_head_paths(reference_clips([], 0.275), env.cfg.control_dt / 3.0)  # the built-in clip, slowed 3x
     return env, ClipTracker(paths, n, env.cfg.control_dt)
 
 
@@ -45,7 +46,7 @@ def test_behaviour_cloning_fits_the_actor_to_the_demonstrations():
     env, tracker = tracker_env(8)
     obs, actions, knocks = demonstrations(env, tracker, 8, seed=0)
     assert obs.shape == (len(actions), env.obs_dim) and actions.shape[1] == 6 and knocks == 1.0
-    runner = AMPRunner(config_io.override(preset("quick"), TINY + CARTESIAN), None, progress=False)
+    runner = make_runner(config_io.override(preset("quick"), TINY + CARTESIAN), progress=False)
     actor = runner.alg.actor
     x = TensorDict({"policy": torch.as_tensor(obs)}, batch_size=[len(obs)])
     y = torch.as_tensor(actions)
@@ -58,24 +59,24 @@ def test_behaviour_cloning_fits_the_actor_to_the_demonstrations():
 
 
 def test_a_warm_started_run_clones_once_and_logs_it():
-    cfg = config_io.override(preset("quick"), TINY + CARTESIAN + ["bc_steps=20", "bc_episodes=4"])
-    runner = AMPRunner(cfg, None, progress=False)
+    cfg = config_io.override(preset("quick"), TINY + CARTESIAN + ["bc.steps=20", "bc.episodes=4"])
+    runner = make_runner(cfg, progress=False)
     first = runner.step()
     assert first["bc/demo_steps"] > 0 and np.isfinite(first["bc/loss"])
     assert "bc/loss" not in runner.step()  # the second iteration trains on
 
 
 def test_the_warm_start_needs_cartesian_actions():
-    with pytest.raises(UserError, match="bc_steps"):
-        AMPRunner(config_io.override(preset("quick"), TINY + ["bc_steps=10"]), None, progress=False)
+    with pytest.raises(UserError, match="bc.steps"):
+        make_runner(config_io.override(preset("quick"), TINY + ["bc.steps=10"]), progress=False)
 
 
 def test_after_the_warm_start_ppo_first_trains_the_critic_only():
     def params(module):
         return [p.detach().clone() for p in module.parameters()]
 
-    cfg = config_io.override(preset("quick"), TINY + CARTESIAN + ["bc_steps=5", "bc_episodes=4", "bc_critic_iterations=2"])
-    runner = AMPRunner(cfg, None, progress=False)
+    cfg = config_io.override(preset("quick"), TINY + CARTESIAN + ["bc.steps=5", "bc.episodes=4", "bc.critic_iterations=2"])
+    runner = make_runner(cfg, progress=False)
     runner.step()
     actor, critic = params(runner.alg.actor), params(runner.alg.critic)
     runner.step()  # iteration 1 < 2: the actor stays as cloned
@@ -86,23 +87,12 @@ def test_after_the_warm_start_ppo_first_trains_the_critic_only():
 
 
 def test_the_anchor_trains_on_the_warm_start_demonstrations_once_ppo_trains_the_actor():
-    cfg = config_io.override(preset("quick"), TINY + CARTESIAN + ["bc_steps=5", "bc_episodes=4", "bc_critic_iterations=1",
-                                                                 "bc_anchor_steps=2"])
-    runner = AMPRunner(cfg, None, progress=False)
+    cfg = config_io.override(preset("quick"), TINY + CARTESIAN + ["bc.steps=5", "bc.episodes=4", "bc.critic_iterations=1",
+                                                                 "bc.anchor_steps=2"])
+    runner = make_runner(cfg, progress=False)
     assert "bc/anchor_loss" not in runner.step()  # the critic-only iteration
     demos = runner.demonstrations()
     assert np.isfinite(runner.step()["bc/anchor_loss"])
     assert runner.demonstrations() is demos  # collected once, for the warm start and the anchor
-    with pytest.raises(UserError, match="bc_anchor_steps"):
-        AMPRunner(config_io.override(preset("quick"), TINY + ["bc_anchor_steps=1"]), None, progress=False)
-
-
-def test_a_decaying_anchor_falls_linearly_to_zero_after_the_critic_first_iterations():
-    cfg = config_io.override(preset("quick"), TINY + CARTESIAN + ["bc_steps=5", "bc_episodes=4", "bc_critic_iterations=1",
-                                                                 "bc_anchor_steps=1", "bc_anchor_learning_rate=1e-4",
-                                                                 "bc_anchor_decay_iterations=2", "num_iterations=4"])
-    runner = AMPRunner(cfg, None, progress=False)
-    runner.step()  # the critic-only iteration
-    rates = [runner.step().get("bc/anchor_learning_rate", 0.0) for _ in range(3)]
-    assert rates == pytest.approx([1e-4, 5e-5, 0.0])
-    assert runner._bc_anchor.opt.param_groups[0]["lr"] == pytest.approx(5e-5)  # the last rate it stepped at
+    with pytest.raises(UserError, match="bc.anchor_steps"):
+        make_runner(config_io.override(preset("quick"), TINY + ["bc.anchor_steps=1"]), progress=False)

@@ -1,4 +1,7 @@
-"""Behaviour-cloning warm start: the actor first imitates the reference clips, tracked in the sim.
+"""Behaviour cloning of the clips: an opt-in accelerator beyond the paper's method (``TrainConfig.bc``).
+
+The actor first imitates the reference clips, tracked in the sim (the warm start), and an anchor
+keeps fitting it to them during PPO. Both take an actor and :class:`Demonstrations`, nothing else.
 
 PPO alone does not find the human swing in minutes: the straight strike is found first, and a
 rise of 25 consistent steps away from the nail before the strike is too rare a draw of the
@@ -8,7 +11,7 @@ nail, slowed down as the discriminator's reference, ``amp.time_scale``) with a C
 velocity controller, and the actor is fitted to those actions; ``BCAnchor`` keeps fitting it
 to them during PPO (measured: with no anchor HMAMP and its style-0 ablation both lost the
 swing within 10 minutes; with a weak one the style reward keeps it and the ablation drops it).
-The RL-noAMP baseline skips the warm start (``hmamp.learn.config.rl_noamp``).
+The RL-noAMP baseline skips it (:func:`hmamp.learn.config.rl_noamp`).
 
 Cartesian actions only (``env.action_mode = "cartesian"``): the tracker commands the head's
 velocity, which is exactly that action.
@@ -17,14 +20,15 @@ velocity, which is exactly that action.
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 from tensordict import TensorDict
 
-from hmamp.motion.clip import reference_clips
+from hmamp.learn.config import CloningConfig
 from hmamp.motion.dataset import clip_features
-from hmamp.sim.env import HammerEnv
+from hmamp.sim.env import EnvConfig, HammerEnv
 
 HEAD = slice(14, 17)  # amp_features columns: head minus target, m
 
@@ -77,9 +81,9 @@ class ClipTracker:
         return a
 
 
-def clip_head_paths(motions: list[str], upswing_height: float, frame_dt: float) -> list[np.ndarray]:
-    """The reference clips' head paths (head minus target, m), one frame every ``frame_dt`` s of clip time."""
-    return [clip_features(c, frame_dt)[:, HEAD] for c in reference_clips(motions, upswing_height)]
+def clip_head_paths(clips: list, frame_dt: float) -> list[np.ndarray]:
+    """The head paths of loaded ``clips`` (head minus target, m), one frame every ``frame_dt`` s of clip time."""
+    return [clip_features(c, frame_dt)[:, HEAD] for c in clips]
 
 
 def demonstrations(env: HammerEnv, tracker: ClipTracker, episodes: int, seed: int, noise: float = 0.0,
@@ -147,22 +151,27 @@ def behaviour_clone(actor, obs: np.ndarray, actions: np.ndarray, steps: int, lea
     return BCAnchor(actor, obs, actions, steps, learning_rate, batch_size, seed).step()
 
 
-def collect_demonstrations(runner) -> tuple[np.ndarray, np.ndarray, float]:
-    """The clip tracker's demonstrations for ``runner`` (``TrainConfig.bc_*``, cartesian actions),
-    from the home pose in an env of the run's settings: observations, actions, knock fraction."""
-    cfg = runner.cfg
-    env_cfg = dataclasses.replace(runner.env.cfg, start_pose_fraction=0.0, start_near_nail=0.0)
-    env = HammerEnv(env_cfg, seed=cfg.seed + 1)
-    paths = clip_head_paths(cfg.motions, cfg.amp.upswing_height, cfg.env.control_dt / cfg.amp.time_scale)
-    tracker = ClipTracker(paths, env.num_envs, cfg.env.control_dt, cfg.bc_gain, cfg.bc_fade_steps)
-    obs, actions, knocks = demonstrations(env, tracker, cfg.bc_episodes, cfg.seed + 1, cfg.bc_noise,
-                                          cfg.ppo.noise_correlation)
-    return obs, actions, knocks
+@dataclass
+class Demonstrations:
+    """The clip tracker's demonstrations: observations ``(M, obs_dim)``, actions ``(M, 6)`` and
+    the fraction of its episodes that knocked."""
+
+    obs: np.ndarray
+    actions: np.ndarray
+    knocks: float
 
 
-def warm_start(runner) -> dict[str, float]:
-    """Clone the clip tracker into ``runner``'s actor (``TrainConfig.bc_*``, cartesian actions); its figures."""
-    obs, actions, knocks = runner.demonstrations()
-    loss = behaviour_clone(runner.alg.actor, obs, actions, runner.cfg.bc_steps, runner.cfg.bc_learning_rate,
-                           seed=runner.cfg.seed)
-    return {"bc/demo_knocks": knocks, "bc/demo_steps": float(len(obs)), "bc/loss": loss}
+def collect_demonstrations(env_cfg: EnvConfig, clips: list, time_scale: float, bc: CloningConfig, seed: int,
+                           noise_correlation: float = 0.0) -> Demonstrations:
+    """The clip tracker's demonstrations (``bc``, cartesian actions) from the home pose in an env of
+    ``env_cfg`` (reference starts off), the clips played ``time_scale`` times slower."""
+    env = HammerEnv(dataclasses.replace(env_cfg, start_pose_fraction=0.0), seed=seed)
+    paths = clip_head_paths(clips, env_cfg.control_dt / time_scale)
+    tracker = ClipTracker(paths, env.num_envs, env_cfg.control_dt, bc.gain, bc.fade_steps)
+    return Demonstrations(*demonstrations(env, tracker, bc.episodes, seed, bc.noise, noise_correlation))
+
+
+def warm_start(actor, demos: Demonstrations, bc: CloningConfig, seed: int) -> dict[str, float]:
+    """Clone the clip tracker into ``actor`` (``bc.steps`` Adam steps); its figures."""
+    loss = behaviour_clone(actor, demos.obs, demos.actions, bc.steps, bc.learning_rate, seed=seed)
+    return {"bc/demo_knocks": demos.knocks, "bc/demo_steps": float(len(demos.obs)), "bc/loss": loss}

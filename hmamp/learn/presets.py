@@ -1,0 +1,78 @@
+"""The training presets: ``quick`` (smoke tests), ``cpu`` (the tuned CPU recipe), ``paper``."""
+
+from __future__ import annotations
+
+from hmamp.errors import UserError
+from hmamp.learn.config import TrainConfig
+from hmamp.sim.env import EnvConfig
+
+FORCE_SCALE = 500.0  # N, F_d of the cpu recipe (SPEC: 100 N, which every knock saturates)
+
+
+def quick() -> TrainConfig:
+    """A few seconds of training on 16 envs: for tests and a first look."""
+    cfg = TrainConfig(env=EnvConfig(num_envs=16), num_iterations=10, num_steps_per_env=24, save_interval=5)
+    cfg.ppo.num_learning_epochs = 2
+    cfg.ppo.num_mini_batches = 2
+    cfg.amp.batch_size = 128
+    cfg.amp.replay_size = 10_000
+    return cfg
+
+
+def cpu() -> TrainConfig:
+    """The tuned CPU recipe (measured in the time-to-skill benchmark). Versus the paper:
+
+    * the actor starts as a clone of the reference clips (``bc.steps``, :mod:`hmamp.learn.cloning`):
+      a Cartesian tracker follows the clips' head paths from the home pose and the actor is
+      fitted to its actions; PPO then trains the critic alone for 20 iterations and both, the
+      actor at a low rate (2e-5) with a small exploration noise (std 0.1, correlated across
+      steps), the critic at its own 5e-4 (``ppo.critic_learning_rate``); after each PPO update
+      one weak cloning step (1e-5, ``bc.anchor_steps``). The RL-noAMP baseline has no clone
+      (:func:`hmamp.learn.config.rl_noamp`). Without the warm start no recipe we measured found
+      the wind-up and the strike together within 10 minutes (docs/EXPERIMENTS.md);
+    * actions are the hammer head's velocity and the hammer's angular velocity
+      (``env.action_mode = "cartesian"``), turned into joint motion under the Gen3's limits;
+    * the discriminator sees the head's path relative to the nail over 40 frames
+      (``motion.features = "head"``, ``motion.history = 40``), the clips from where their wind-up
+      passes the arm's start height, played 3x slower;
+    * the style is judged every step and paid at the knock (``style_payout = "knock"``, weight 12);
+    * the goal reward rebalanced (SPEC 3): the knock pays w_force = 200 times min(F / F_d, 1)
+      with F_d = FORCE_SCALE, undiscounted for its first 60 steps (``env.force_budget_steps``);
+      the dense distance term w_distance = 1 keeps the force term 200x above it;
+    * networks half the paper's width (actor and critic [256, 128, 64], discriminator [512, 256]):
+      on a CPU the PPO update and the discriminator cost more than the physics.
+    """
+    cfg = TrainConfig(num_iterations=500, env=EnvConfig(num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE,
+                                                         action_mode="cartesian", force_budget_steps=60))
+    cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 40.0, 2e-5, 1
+    cfg.motion.features, cfg.motion.history, cfg.motion.upswing_height, cfg.motion.time_scale = "head", 40, 0.275, 3.0
+    cfg.style_payout, cfg.style_weight = "knock", 12.0
+    cfg.bc.steps, cfg.bc.anchor_steps, cfg.bc.anchor_learning_rate = 1000, 1, 1e-5
+    cfg.ppo.init_std, cfg.ppo.noise_correlation, cfg.ppo.learning_rate = 0.1, 0.9, 2e-5
+    cfg.ppo.critic_learning_rate = 5e-4
+    cfg.ppo.actor_hidden_dims = cfg.ppo.critic_hidden_dims = (256, 128, 64)
+    cfg.amp.hidden_dims = (512, 256)
+    return cfg
+
+
+def paper() -> TrainConfig:
+    """The authors' settings (SPEC 4-5): 2048 envs, 60,000 iterations, a GPU if there is one."""
+    cfg = TrainConfig(env=EnvConfig(num_envs=2048), num_iterations=60_000, save_interval=500, device="auto")
+    cfg.amp.grad_penalty = 10.0
+    cfg.amp.replay_size = 1_000_000
+    cfg.amp.batch_size = 4096
+    cfg.reward_dt_scale = True
+    cfg.ppo.num_learning_epochs, cfg.ppo.num_mini_batches = 5, 4
+    cfg.ppo.learning_rate, cfg.ppo.schedule, cfg.ppo.desired_kl = 1e-3, "adaptive", 0.01
+    cfg.ppo.use_clipped_value_loss = True
+    return cfg
+
+
+PRESETS = {"quick": quick, "cpu": cpu, "paper": paper}
+
+
+def preset(name: str) -> TrainConfig:
+    """A fresh :class:`TrainConfig` of preset ``name`` (``quick``, ``cpu`` or ``paper``)."""
+    if name not in PRESETS:
+        raise UserError(f"unknown preset {name!r}, choose from {', '.join(PRESETS)}", "--preset")
+    return PRESETS[name]()

@@ -1,0 +1,48 @@
+"""A quick run's losses and rewards over 5 iterations, pinned to a recording made before the
+learning package was split up (tests/data/quick_baseline.json, recorded at commit a32e488):
+the refactor must not change what the learner computes."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import pytest
+
+from hmamp.learn.presets import preset
+from hmamp.learn.train import make_runner
+
+BASELINE = Path(__file__).parent / "data" / "quick_baseline.json"
+ITERATIONS = 5
+
+
+def recipes():
+    quick = preset("quick")
+    quick.env.threads, quick.torch_threads = 1, 1
+    # the cpu recipe's machinery at a tiny size: cartesian actions, warm start, anchor, the style
+    # paid at the knock, head features, a critic rate of its own, reference starts
+    clone = preset("quick")
+    clone.torch_threads = 1
+    clone.env = dataclasses.replace(preset("cpu").env, num_envs=16, threads=1, start_pose_fraction=0.5)
+    m = clone.motion
+    m.features, m.history, m.upswing_height, m.time_scale = "head", 40, 0.275, 3.0
+    clone.amp.grad_penalty, clone.amp.learning_rate, clone.amp.num_updates = 40.0, 2e-5, 1
+    clone.style_payout, clone.style_weight = "knock", 12.0
+    clone.bc.steps, clone.bc.episodes, clone.bc.anchor_steps, clone.bc.anchor_learning_rate = 50, 16, 1, 1e-5
+    clone.bc.critic_iterations = 2
+    p = clone.ppo
+    p.init_std, p.noise_correlation, p.learning_rate, p.critic_learning_rate = 0.1, 0.9, 2e-5, 5e-4
+    p.actor_hidden_dims = p.critic_hidden_dims = (64, 32)
+    clone.amp.hidden_dims = (64, 32)
+    return {"quick": quick, "clone": clone}
+
+
+@pytest.mark.parametrize("name", ["quick", "clone"])
+def test_quick_run_matches_the_recording(name):
+    want = json.loads(BASELINE.read_text())[name]
+    runner = make_runner(recipes()[name], progress=False)
+    for it in range(ITERATIONS):
+        stats = runner.step()
+        for key, value in want[it].items():
+            assert stats[key] == pytest.approx(value, rel=1e-5, abs=1e-7), f"iteration {it + 1}: {key}"
