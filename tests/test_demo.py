@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 
-import pytest
 
 from hmamp.cli import main
 from hmamp.eval.evaluate import DATA_DIR

@@ -4,7 +4,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.utils.env_checker import check_env
 
-import hmamp.sim  # noqa: F401  (registers hmamp/Hammer-v0)
+import hmamp  # noqa: F401  (registers hmamp/Hammer-v0)
 from hmamp.sim.env import EnvConfig
 from hmamp.sim.gym_env import HammerGymEnv, HammerVectorEnv
 

@@ -21,7 +21,7 @@ from hmamp.errors import UserError
 from hmamp.learn.checkpoint import load_checkpoint, save_checkpoint
 from hmamp.learn.config import SCRATCH_INIT_STD, SCRATCH_ITERATIONS, SCRATCH_LEARNING_RATE, TrainConfig, rl_noamp
 from hmamp.learn.policy import load_policy, policy_from_checkpoint
-from hmamp.learn.presets import PRESETS, preset
+from hmamp.learn.presets import preset
 from hmamp.learn.runner import AMPRunner
 from hmamp.learn.train import make_runner
 
