@@ -54,11 +54,11 @@ def evaluate(runner: AMPRunner, out: Path, trials: int, seed: int, humans) -> di
     env_cfg = dataclasses.replace(runner.cfg.env, num_envs=min(trials, 100))
     controller = ev.PolicyController(load_policy(path, obs_layout=runner.obs_layout))
     placements = ev.nail_placements(env_cfg, trials, seed)
-    result = ev.run_trials(controller, env_cfg, placements, seed, humans, show_progress=False)
+    result = ev.run_trials(controller, env_cfg, placements, seed, humans[0], show_progress=False, human_angles=humans[1])
     success = np.array([t.metrics.success for t in result])
     rise = np.array([t.metrics.head_rise for t in result])
     frechet = np.array([t.metrics.frechet for t in result], dtype=np.float64)
-    floor = np.array([frechet_floor(t.head_path[0], humans) for t in result], dtype=np.float64)
+    floor = np.array([frechet_floor(t.head_path[0], humans[0]) for t in result], dtype=np.float64)
     knocked = np.isfinite(frechet)
     return {
         "iteration": runner.iteration,
@@ -70,6 +70,8 @@ def evaluate(runner: AMPRunner, out: Path, trials: int, seed: int, humans) -> di
         "frechet_m": float(frechet[knocked].mean()) if knocked.any() else float("nan"),
         # the least the knocking trials could score from where the arm starts (metrics.frechet_floor)
         "frechet_floor_m": float(floor[knocked].mean()) if knocked.any() else float("nan"),
+        "arm_frechet_rad": float(np.nanmean([t.metrics.arm_frechet for t in result])) if knocked.any() else float("nan"),
+        "impulse_ns": float(np.mean([t.metrics.knock_impulse for t in result])),
     }
 
 
@@ -90,7 +92,7 @@ def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, tria
             evals.append(e)
             print(f"{label} {e['train_minutes']:6.2f} min  it {e['iteration']:5d}  success {e['success']:.2f}  "
                   f"swing {e['swing']:.2f}  rise {e['head_rise_median_m']:.3f} m  frechet {e['frechet_m']:.3f} m "
-                  f"(floor {e['frechet_floor_m']:.3f})",
+                  f"(floor {e['frechet_floor_m']:.3f})  arm {e['arm_frechet_rad']:.3f} rad  env steps {e['env_steps']}",
                   flush=True)
             if stop_when is not None and stop_when(e):
                 break
@@ -109,7 +111,9 @@ def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, tria
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--preset", default="cpu")
-    p.add_argument("--motions", nargs="+", default=[str(MOTIONS)])
+    p.add_argument("--motions", nargs="+", default=[str(MOTIONS)], help="clips to train on")
+    p.add_argument("--reference", nargs="+", help="clips the Frechet distances are measured against (default: --motions; "
+                                                  "a clip left out of --motions gives the held-out figure)")
     p.add_argument("--minutes", type=float, default=10.0, help="training budget per run, minutes")
     p.add_argument("--eval-minutes", type=float, default=2.0, help="training minutes between evaluations")
     p.add_argument("--trials", type=int, default=100)
@@ -133,7 +137,8 @@ def main(argv: list[str] | None = None) -> int:
     cfg.motion.clips = list(args.motions)
     cfg.num_iterations = 10**9  # the budget is wall time
     validate(cfg)
-    humans = ev.human_head_paths(args.motions, args.human_from)
+    reference = args.reference or args.motions
+    humans = (ev.human_head_paths(reference, args.human_from), ev.human_angle_paths(reference, args.human_from))
     out = Path(args.out)
     report: dict = {"preset": args.preset, "overrides": args.set, "baseline": args.baseline,
                     "baseline_overrides": args.baseline_set,

@@ -96,3 +96,22 @@ def test_the_anchor_trains_on_the_warm_start_demonstrations_once_ppo_trains_the_
     assert runner.demonstrations() is demos  # collected once, for the warm start and the anchor
     with pytest.raises(UserError, match="bc.anchor_steps"):
         make_runner(config_io.override(preset("quick"), TINY + ["bc.anchor_steps=1"]), progress=False)
+
+
+def test_the_tracker_follows_the_clip_in_each_nails_strike_plane():
+    """The clips' head paths are in the strike-plane frame (x from the pivot toward the nail): for
+    nails off to the side the tracker turns them into the world, so the head stays in that plane."""
+    from hmamp.motion.features import strike_plane_rotation
+
+    env, tracker = tracker_env(2)
+    env.reset(seed=3, nail_xy=np.array([[0.55, 0.2], [0.55, -0.2]]))
+    tracker.start(env, np.ones(2, bool), np.random.default_rng(0))
+    rot = strike_plane_rotation(env.keypoints()[:, 0], env.targets())
+    lateral = []
+    for t in range(60):  # the start's offset (0.22 m off the plane) fades, then the wind-up and the strike
+        env.step(tracker.actions(env))
+        offset = np.einsum("nij,nj->ni", rot, env.keypoints()[:, 6] - env.targets())
+        if t >= 45:
+            lateral.append(np.abs(offset[:, 1]))
+    # m off the strike plane (paths added in the world frame drift to 0.035 m by step 59)
+    assert np.max(lateral) < 0.025

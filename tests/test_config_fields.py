@@ -21,6 +21,7 @@ FIELDS = {
     "env": ["num_envs", "episode_steps", "control_dt", "timestep", "gains", "speed_limits", "randomize",
             "friction_range", "gain_scale_range", "obs_noise", "noise_pos", "noise_joint", "nail_x", "nail_y",
             "action_mode", "action_scale", "head_speed", "turn_rate", "null_gain", "action_clip", "knock_force",
+            "max_blows", "clear_height",
             "w_force", "force_scale", "force_budget_steps", "reward_gamma", "w_distance", "w_torque",
             "w_action_rate", "w_termination", "start_pose_fraction", "start_pose_velocity", "start_pose_pitch",
             "threads"],

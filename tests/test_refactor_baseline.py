@@ -1,6 +1,11 @@
-"""A quick run's losses and rewards over 5 iterations, pinned to a recording made before the
-learning package was split up (tests/data/quick_baseline.json, recorded at commit a32e488):
-the refactor must not change what the learner computes."""
+"""A quick run's losses and rewards over 5 iterations, pinned to a recording
+(tests/data/quick_baseline.json): a refactor must not change what the learner computes.
+
+Recorded before the learning package was split up (commit a32e488); the split (961ece7) matched
+it. Re-recorded once since, on purpose, when learning was corrected (time-outs no longer
+bootstrapped, the force term paid once per blow, the clip tracker in the strike-plane frame):
+``python tests/test_refactor_baseline.py`` writes the file anew; do that only for a change that
+is meant to change the numbers, and say so in its commit."""
 
 from __future__ import annotations
 
@@ -10,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from hmamp.fileio import write_json
 from hmamp.learn.presets import preset
 from hmamp.learn.train import make_runner
 
@@ -46,3 +52,17 @@ def test_quick_run_matches_the_recording(name):
         stats = runner.step()
         for key, value in want[it].items():
             assert stats[key] == pytest.approx(value, rel=1e-5, abs=1e-7), f"iteration {it + 1}: {key}"
+
+
+def record() -> None:
+    out = {}
+    for name, cfg in recipes().items():
+        runner = make_runner(cfg, progress=False)
+        rows = [runner.step() for _ in range(ITERATIONS)]
+        out[name] = [{k: v for k, v in r.items() if k.split("/")[0] in ("reward", "ppo", "amp", "bc") and isinstance(v, float)}
+                     for r in rows]
+    write_json(BASELINE, out)
+
+
+if __name__ == "__main__":
+    record()

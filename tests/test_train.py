@@ -114,13 +114,13 @@ def test_train_method_rl_noamp_saves_the_baseline_recipe(tmp_path, capsys):
     assert main(["train", "--out", str(out), "--resume", "--method", "rl-noamp"]) == 2
 
 
-def test_time_outs_are_bootstrapped():
-    """Episodes of 3 steps in a 4-step rollout: the time-out at step 2 adds gamma * V(s) to the
-    stored reward (rsl-rl's bootstrapping), nothing elsewhere."""
+def test_time_outs_are_not_bootstrapped():
+    """Episodes of 3 steps in a 4-step rollout: the time is observed and the limit is part of the
+    task, so the time-out at step 2 stores its reward only (rsl-rl would add gamma * V(s))."""
     runner = make_runner(config_io.override(tiny_config(0.0), ["env.episode_steps=3"]), progress=False)
     runner.collect()
-    stored = runner.alg.storage.rewards.squeeze(-1) - 0.6 * runner.last_rollout["goal"]
-    assert (stored[2].abs() > 0).all() and (stored[[0, 1, 3]] == 0).all()
+    assert runner.alg.storage.dones.squeeze(-1)[2].all()
+    torch.testing.assert_close(runner.alg.storage.rewards.squeeze(-1), 0.6 * runner.last_rollout["goal"])
 
 
 def test_critic_learning_rate_steps_the_critic_at_its_own_rate():
@@ -266,7 +266,7 @@ def _knock_in_env0_at_step4(runner: AMPRunner, budget: float = 1.0) -> torch.Ten
     runner.style.restart()
     r_s = torch.tensor([[0.2, 0.5], [0.6, 0.5]])
     ended = np.array([[False, False], [True, False]])
-    info = [({"success": ended[t], "knock_budget": np.full(2, budget)}, ended[t]) for t in range(2)]
+    info = [({"knock": ended[t], "knock_budget": np.full(2, budget)}, ended[t]) for t in range(2)]
     return runner.style._knock_payouts(r_s, info, beta=0.4)
 
 

@@ -53,9 +53,11 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     check_output_file(args.csv, "--csv")
     env_cfg = ev.eval_env_config(min(args.envs, args.trials), args.clean)
     controller, source, env_cfg = ev.setup_controller(args.method, env_cfg, args.run, args.policy)
-    humans = ev.human_head_paths(args.motions, args.human_from)
+    humans = ev.human_head_paths(args.reference, args.human_from)
+    angles = ev.human_angle_paths(args.reference, args.human_from)
     placements = ev.nail_placements(env_cfg, args.trials, args.seed)
-    trials = ev.run_trials(controller, env_cfg, placements, args.seed, humans, desc=f"evaluate {args.method}")
+    trials = ev.run_trials(controller, env_cfg, placements, args.seed, humans, desc=f"evaluate {args.method}",
+                           human_angles=angles)
     result = ev.result_dict(args.method, source, args.seed, env_cfg, trials, humans)
     randomized = "off" if args.clean else "on (as in training)"
     print(f"{args.method}: {args.trials} trials, seed {args.seed}, source {source}; randomization and observation noise {randomized}")
@@ -86,7 +88,9 @@ def add_evaluate_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the placements and the randomization (default 0)")
     p.add_argument("--envs", type=_positive("--envs"), default=50, help="parallel environments per batch (default 50)")
     p.add_argument("--clean", action="store_true", help="turn domain randomization and observation noise off")
-    p.add_argument("--motions", nargs="+", metavar="PATH", help="human clips for the Frechet distance (default: built-in)")
+    p.add_argument("--reference", "--motions", dest="reference", nargs="+", metavar="PATH",
+                   help="human clips the Frechet distances are measured against (default: built-in); "
+                        "give clips not used in training for a held-out figure")
     p.add_argument("--human-from", type=_metres, default=0.0, metavar="M",
                    help="compare with the human head paths from where the wind-up first reaches M metres above the "
                         "strike point (default 0: the whole clips; the arm starts 0.275 m above the nail)")

@@ -19,12 +19,12 @@ from hmamp.eval import evaluate as ev
 LEARNED = ("hmamp", "rl-noamp")
 
 
-def evaluate_method(method: str, args: argparse.Namespace, humans, policy: str | None = None) -> dict:
+def evaluate_method(method: str, args: argparse.Namespace, humans, angles, policy: str | None = None) -> dict:
     """Evaluate one method with the demo's settings; the ``hmamp evaluate --json`` document."""
     env_cfg = ev.eval_env_config(min(args.envs, args.trials), args.clean)
     controller, source, env_cfg = ev.setup_controller(method, env_cfg, policy=policy)
     placements = ev.nail_placements(env_cfg, args.trials, args.seed)
-    trials = ev.run_trials(controller, env_cfg, placements, args.seed, humans, desc=f"demo {method}")
+    trials = ev.run_trials(controller, env_cfg, placements, args.seed, humans, desc=f"demo {method}", human_angles=angles)
     return ev.result_dict(method, source, args.seed, env_cfg, trials, humans)
 
 
@@ -56,7 +56,8 @@ def run_demo(args: argparse.Namespace) -> int:
         runs = train_runs(Path(args.runs_dir), args.iterations)
     else:
         runs = {m: ev.DATA_DIR / "runs" / m for m in LEARNED}
-    humans = ev.human_head_paths(args.motions, args.human_from)
+    humans = ev.human_head_paths(args.reference, args.human_from)
+    angles = ev.human_angle_paths(args.reference, args.human_from)
     docs, notes = [], []
     for method in (*LEARNED, "dppcp"):
         policy = None
@@ -65,7 +66,7 @@ def run_demo(args: argparse.Namespace) -> int:
             if not policy.is_file():
                 raise UserError("no policy in the run folder (train it, or reinstall HMAMP)", str(policy))
             policy = str(policy)
-        docs.append(evaluate_method(method, args, humans, policy=policy))
+        docs.append(evaluate_method(method, args, humans, angles, policy=policy))
     print(ev.format_table({d["method"]: d["summary"] for d in docs}))
     write_report([runs[m] for m in LEARNED], args.out, evals=docs, notes=notes)
     print(f"demo: report written to {Path(args.out) / 'index.md'} in {time.time() - t0:.0f} s")

@@ -35,8 +35,13 @@ METRIC_ROWS = (
     ("knock_impulse", "knock impulse", "N*s", 1.0),
     ("arm_energy", "arm energy to knock", "J", 1.0),
     ("efficiency", "energy efficiency I/E", "s/m", 1.0),
+    ("arm_energy_signed", "signed energy to knock", "J", 1.0),
+    ("efficiency_signed", "efficiency I/E signed", "s/m", 1.0),
+    ("impact_speed", "head speed at contact", "m/s", 1.0),
+    ("impact_joint_speed", "top joint speed at contact", "% lim", 100.0),
     ("vertical_ratio", "vertical force ratio", "", 1.0),
     ("frechet", "Frechet distance to human", "m", 1.0),
+    ("arm_frechet", "arm-angle Frechet to human", "rad", 1.0),
     ("time_to_knock", "time to knock", "s", 1.0),
     ("nail_depth", "nail depth driven", "mm", 1000.0),
     ("peak_torque", "peak joint torque", "N*m", 1.0),
@@ -187,6 +192,23 @@ def human_head_paths(paths: Sequence[str | Path] | None, upswing_height: float =
     return [c.head_path_to_strike() for c in reference_clips(paths or [], upswing_height)]
 
 
+def human_angle_paths(paths: Sequence[str | Path] | None, upswing_height: float = 0.0) -> list[np.ndarray]:
+    """The human clips' 9 arm and tool angles (rad) from where the wind-up first reaches
+    ``upswing_height`` m to the strike (:meth:`hmamp.motion.clip.Clip.angle_path_to_strike`)."""
+    from hmamp.motion.clip import reference_clips
+
+    return [c.angle_path_to_strike() for c in reference_clips(paths or [], upswing_height)]
+
+
+def robot_angle_path(keypoints: np.ndarray, stop: int, rotation: np.ndarray) -> np.ndarray:
+    """The robot's 9 arm and tool angles (rad) over ``keypoints (T + 1, 7, 3)`` (the start, then
+    every step) up to step ``stop``, in the strike-plane frame ``rotation``."""
+    from hmamp.motion.clip import authors_angles, robot_clip_keypoints
+
+    kp = robot_clip_keypoints(keypoints[: stop + 1]) @ np.asarray(rotation).T
+    return authors_angles(kp) * math.pi
+
+
 def _force_trace(sig: dict[str, np.ndarray], span, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     end = len(sig["peak_force"]) if span is None else span[1]
     knock = end - 1 if span is None else span[0]
@@ -203,8 +225,10 @@ def run_trials(
     human_paths: Sequence[np.ndarray],
     show_progress: bool = True,
     desc: str = "evaluate",
+    human_angles: Sequence[np.ndarray] = (),
 ) -> list[Trial]:
-    """Play one episode per placement, ``env_cfg.num_envs`` at a time; the metrics of each."""
+    """Play one episode per placement, ``env_cfg.num_envs`` at a time; the metrics of each
+    (the arm-angle Frechet distance against ``human_angles``, :func:`human_angle_paths`)."""
     from hmamp.sim.env import HammerEnv
 
     n_env = int(env_cfg.num_envs)
@@ -224,6 +248,7 @@ def run_trials(
             rot = strike_plane_rotation(kp0[:, PIVOT], target)
             head0 = kp0[:, HEAD].copy()
             rec: dict[str, list[np.ndarray]] = {}
+            keypoints = [kp0]
             alive = np.ones(n_env, dtype=bool)
             length = np.full(n_env, steps, dtype=np.int64)
             success = np.zeros(n_env, dtype=bool)
@@ -231,6 +256,7 @@ def run_trials(
                 obs, _, terminated, truncated, info = env.step(controller.act(obs, env))
                 for k, v in info["signals"].items():
                     rec.setdefault(k, []).append(np.array(v, copy=True))
+                keypoints.append(np.array(info["keypoints"], copy=True))
                 done = (np.asarray(terminated) | np.asarray(truncated)) & alive
                 success |= np.asarray(info["success"], dtype=bool) & alive
                 length[done] = t + 1
@@ -238,9 +264,12 @@ def run_trials(
                 if not alive[:nb].any():
                     break
             arrays = {k: np.stack(v, axis=1) for k, v in rec.items()}  # (n_env, T, ...)
+            kps = np.stack(keypoints, axis=1)  # (n_env, T + 1, 7, 3)
             for i in range(nb):
                 sig = {k: v[i, : length[i]].astype(np.float64) for k, v in arrays.items()}
                 m, path, span = metrics.trial_metrics(sig, success[i], dt, head0[i], rot[i], target[i], human_paths)
+                if span is not None and human_angles:
+                    m.arm_frechet = metrics.mean_frechet(robot_angle_path(kps[i], span[0] + 1, rot[i]), human_angles)
                 ft, fm, fp = _force_trace(sig, span, dt)
                 trials.append(Trial(b0 + i, (float(batch[i, 0]), float(batch[i, 1])), m, path, ft, fm, fp))
             pbar.update(nb)
@@ -281,7 +310,7 @@ def format_table(summaries: dict[str, dict[str, dict[str, float]]]) -> str:
         for m in methods:
             s = summaries[m][key]
             ci = f" ± {_fmt(s['ci95'] * scale)}" if math.isfinite(s["ci95"]) else ""
-            cells.append(f"{_fmt(s['mean'] * scale)}{ci}" + (f" (n={s['n']})" if key in ("vertical_ratio", "frechet", "time_to_knock") else ""))
+            cells.append(f"{_fmt(s['mean'] * scale)}{ci}" + (f" (n={s['n']})" if key in ("vertical_ratio", "frechet", "arm_frechet", "time_to_knock") else ""))
         rows.append([label, unit, *cells])
     widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
     lines = ["  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip() for r in rows]

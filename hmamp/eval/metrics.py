@@ -2,13 +2,17 @@
 
 Every function takes the arrays of ONE trial, step-major (``T`` control steps), in SI units:
 ``impulse (T, 3)`` N*s of nail contact force integrated over each step's physics substeps,
-``peak_force (T,)`` N, ``energy (T,)`` J of ``sum_i |tau_i * omega_i| dt`` over each step's
-substeps, ``torque (T, 7)`` N*m, ``head_pos (T, 3)`` m, ``nail_depth (T,)`` m.
+``blow_impulse (T, 3)`` N*s the same over the blow's own contact only (the env's blow window,
+which may run over two steps), ``peak_force (T,)`` N, ``energy (T,)`` J of
+``sum_i |tau_i * omega_i| dt`` over each step's substeps, ``energy_signed (T,)`` J of
+``sum_i tau_i * omega_i dt``, ``impact_speed (T,)`` m/s and ``impact_qvel_fraction (T, 7)``
+(non-zero in the step the head first touches), ``torque (T, 7)`` N*m, ``head_pos (T, 3)`` m,
+``nail_depth (T,)`` m.
 
 The *knock* is the first contact episode: the run of consecutive steps whose peak head-nail
 force exceeds ``contact_threshold``, starting at the first such step.  A trial without contact
 has knock impulse 0 and efficiency 0; the metrics that only exist with a knock (vertical force
-ratio, time to knock, Frechet distance to the knock) are NaN there.
+ratio, time to knock, Frechet distance to the knock, the speeds at contact) are NaN there.
 """
 
 from __future__ import annotations
@@ -74,10 +78,9 @@ def joint_work(torque: np.ndarray, qvel: np.ndarray, dt: float) -> float:
 
 
 def arm_energy(energy: np.ndarray, span: tuple[int, int] | None) -> float:
-    """Arm energy ``E = sum_i integral |tau_i omega_i| dt`` from the start to the knock, J.
-
-    ``E = sum_{t <= knock step} energy_t`` (``energy_t`` integrates over step t's substeps);
-    the whole trial when there is no knock.
+    """Arm energy from the start to the knock, J: ``sum_{t <= knock step} energy_t`` of a
+    per-step energy (``|tau omega|``: what motors without recovery spend; or the paper's signed
+    ``tau omega``); the whole trial when there is no knock.
     """
     e = np.asarray(energy, dtype=np.float64)
     stop = e.size if span is None else span[0] + 1
@@ -135,11 +138,16 @@ class TrialMetrics:
     """The metrics of one trial (SI units; NaN where the trial has no knock)."""
 
     success: bool  # the environment reported a knock
-    knock_impulse: float  # N*s
-    arm_energy: float  # J, start to knock
-    efficiency: float  # s/m
+    knock_impulse: float  # N*s, over the whole blow
+    arm_energy: float  # J, start to knock, sum |tau omega| dt
+    efficiency: float  # s/m, impulse / arm_energy
+    arm_energy_signed: float  # J, start to knock, the paper's E = sum tau omega dt
+    efficiency_signed: float  # s/m, impulse / arm_energy_signed (the paper's eta)
+    impact_speed: float  # m/s, the head's speed as it first touches the nail
+    impact_joint_speed: float  # the largest |qd_i| / limit_i then
     vertical_ratio: float  # 1
     frechet: float  # m, mean over human clips
+    arm_frechet: float  # rad, the 9 arm and tool angles' Frechet distance, mean over human clips
     time_to_knock: float  # s
     nail_depth: float  # m, deepest the nail was driven in the trial
     peak_torque: float  # N*m, largest |tau_i| in the trial
@@ -148,6 +156,13 @@ class TrialMetrics:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+
+def _at(signals: dict[str, np.ndarray], name: str, step: int | None) -> float:
+    """The largest value of signal ``name`` at ``step`` (NaN without it or without a knock)."""
+    if step is None or name not in signals:
+        return float("nan")
+    return float(np.max(np.asarray(signals[name])[step]))
 
 
 def trial_metrics(
@@ -167,8 +182,12 @@ def trial_metrics(
     ``target (3,)`` the nail head; ``control_dt`` s.
     """
     span = contact_span(signals["peak_force"], contact_threshold)
-    imp = knock_impulse(signals["impulse"], span)
+    blow = signals.get("blow_impulse", signals["impulse"])
+    blow_span = None if span is None else (span[0], len(blow)) if "blow_impulse" in signals else span
+    imp = knock_impulse(blow, blow_span)
     energy = arm_energy(signals["energy"], span)
+    signed = arm_energy(signals["energy_signed"], span) if "energy_signed" in signals else float("nan")
+    at_contact = span[0] if span is not None else None
     path = head_path_to_knock(head_start, signals["head_pos"], span, rotation, target)
     stop = len(signals["head_pos"]) if span is None else span[0] + 1
     rise = float(np.max(np.asarray(signals["head_pos"])[:stop, 2]) - float(head_start[2])) if stop else 0.0
@@ -178,8 +197,14 @@ def trial_metrics(
         knock_impulse=imp,
         arm_energy=energy,
         efficiency=efficiency(imp, energy),
-        vertical_ratio=vertical_force_ratio(signals["impulse"], span),
+        arm_energy_signed=signed,
+        # the paper's eta is undefined where the arm got back more than it spent (E <= 0)
+        efficiency_signed=imp / signed if np.isfinite(signed) and signed > 0 else float("nan"),
+        impact_speed=_at(signals, "impact_speed", at_contact),
+        impact_joint_speed=_at(signals, "impact_qvel_fraction", at_contact),
+        vertical_ratio=vertical_force_ratio(blow, blow_span),
         frechet=mean_frechet(path, human_paths) if span is not None else float("nan"),
+        arm_frechet=float("nan"),  # needs the keypoints: hmamp.eval.evaluate.run_trials
         time_to_knock=(span[0] + 1) * control_dt if span is not None else float("nan"),
         nail_depth=float(depth.max()) if depth.size else 0.0,
         peak_torque=float(np.abs(np.asarray(signals["torque"])).max()) if len(signals["torque"]) else 0.0,

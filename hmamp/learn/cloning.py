@@ -28,6 +28,7 @@ from tensordict import TensorDict
 
 from hmamp.learn.config import CloningConfig
 from hmamp.motion.dataset import clip_features
+from hmamp.motion.features import strike_plane_rotation
 from hmamp.sim.env import EnvConfig, HammerEnv
 
 HEAD = slice(14, 17)  # amp_features columns: head minus target, m
@@ -36,7 +37,10 @@ HEAD = slice(14, 17)  # amp_features columns: head minus target, m
 class ClipTracker:
     """Cartesian actions that make the hammer head follow a reference clip's path to the nail.
 
-    Each episode draws one clip. The head's command at episode step ``t`` is the clip's velocity
+    Each episode draws one clip. The paths are in the strike-plane frame of
+    :func:`hmamp.motion.features.strike_plane_rotation` (x from the arm's pivot toward the nail),
+    as the features and the Frechet distance are; they are turned into each episode's world
+    frame. The head's command at episode step ``t`` is the clip's velocity
     at frame ``t`` plus ``gain * (path(t) - head)``; the start's offset from the clip's first frame
     fades out over ``fade_steps``; past the clip's last frame the head goes on at the clip's final
     speed straight at the nail. The hammer's orientation is held (angular velocity 0).
@@ -57,11 +61,14 @@ class ClipTracker:
         self.gain, self.fade_steps = float(gain), max(int(fade_steps), 1)
         self.clip = np.zeros(num_envs, np.int64)  # each env's clip this episode
         self.offset = np.zeros((num_envs, 3))  # m, its start's head offset from the clip's first frame
+        self.rotation = np.tile(np.eye(3), (num_envs, 1, 1))  # world -> each env's strike plane
 
     def start(self, env: HammerEnv, mask: np.ndarray, rng: np.random.Generator) -> None:
         """Draw a clip for the episodes of ``mask`` that start now, and note their start offsets."""
         self.clip[mask] = rng.integers(len(self.lengths), size=int(mask.sum()))
-        head_to_target = env.keypoints()[mask, 6] - env.targets()[mask]
+        kp, target = env.keypoints()[mask], env.targets()[mask]
+        self.rotation[mask] = strike_plane_rotation(kp[:, 0], target)  # the paths' frame, per env
+        head_to_target = np.einsum("nij,nj->ni", self.rotation[mask], kp[:, 6] - target)
         self.offset[mask] = head_to_target - self.paths[self.clip[mask], 0]
 
     def actions(self, env: HammerEnv) -> np.ndarray:
@@ -70,9 +77,10 @@ class ClipTracker:
         k = np.minimum(t, self.lengths[c] - 1)
         fade = np.clip(1.0 - t / self.fade_steps, 0.0, 1.0)[:, None]
         head, target = env.keypoints()[:, 6], env.targets()
-        wanted = target + self.paths[c, k] + fade * self.offset
-        v = self.velocity[c, k] - (t < self.fade_steps)[:, None] * self.offset / self.fade_steps
-        v = v + self.gain * (wanted - head)
+        to_world = np.transpose(self.rotation, (0, 2, 1))  # strike plane -> world
+        wanted = target + np.einsum("nij,nj->ni", to_world, self.paths[c, k] + fade * self.offset)
+        v_plane = self.velocity[c, k] - (t < self.fade_steps)[:, None] * self.offset / self.fade_steps
+        v = np.einsum("nij,nj->ni", to_world, v_plane) + self.gain * (wanted - head)
         to_nail = target - head
         finish = self.final_speed[c, None] * to_nail / np.maximum(np.linalg.norm(to_nail, axis=1, keepdims=True), 1e-6)
         v = np.where((t >= self.lengths[c] - 1)[:, None], finish, v)

@@ -23,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train a policy with AMP + PPO", epilog=EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        description="Train a hammering policy: task reward + human-style reward (AMP), PPO.")
-    p.add_argument("--preset", default=None, choices=["quick", "cpu", "paper"],
+    p.add_argument("--preset", default=None, choices=["quick", "cpu", "prior", "paper"],
                    help="starting configuration (default: cpu)")
     p.add_argument("--method", choices=["hmamp", "rl-noamp"],
                    help="hmamp (default), or the RL-noAMP baseline: the preset without any use of the clips "

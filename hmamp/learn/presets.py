@@ -55,6 +55,36 @@ def cpu() -> TrainConfig:
     return cfg
 
 
+def prior() -> TrainConfig:
+    """The motion prior alone (SPEC 5): the clips reach the policy only through the style reward.
+
+    No cloning, no anchor, no reward computed from the clips but the discriminator's. What makes
+    it tractable on a CPU, each an option of the AMP literature or of SPEC 3:
+
+    * reference state initialisation: half of the training episodes start at a random frame of a
+      clip, moving with the clip's velocities (``env.start_pose_fraction``,
+      ``env.start_pose_velocity``); evaluation always starts from the home pose;
+    * episodes that do not end at the knock (``env.max_blows = 0``): they run their 3 s unless a
+      failure contact ends them, the force term pays once per blow, and a new blow counts only
+      after the head has lifted clear; the style is paid every step, so striking early costs no
+      style reward and a human-like cycle of blows is what the discriminator pays for;
+    * the discriminator judges the arm and the tool (all 17 ``amp_features``: segment and tool
+      directions and angles, and the head's place) over 10 frames, the clips played 3x slower;
+    * actions are the head's twist (``env.action_mode = "cartesian"``) with exploration noise
+      correlated across steps; the goal reward rebalanced as in ``cpu``.
+    """
+    cfg = TrainConfig(num_iterations=1500, env=EnvConfig(
+        num_envs=128, w_force=200.0, w_distance=0.2, force_scale=FORCE_SCALE, action_mode="cartesian",
+        force_budget_steps=60, max_blows=0, start_pose_fraction=0.5, start_pose_velocity=True))
+    cfg.motion.features, cfg.motion.history, cfg.motion.time_scale = "all", 10, 3.0
+    cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 10.0, 1e-4, 1
+    cfg.style_weight = 2.0
+    cfg.ppo.init_std, cfg.ppo.noise_correlation, cfg.ppo.learning_rate = 0.5, 0.9, 5e-4
+    cfg.ppo.actor_hidden_dims = cfg.ppo.critic_hidden_dims = (256, 128, 64)
+    cfg.amp.hidden_dims = (512, 256)
+    return cfg
+
+
 def paper() -> TrainConfig:
     """The authors' settings (SPEC 4-5): 2048 envs, 60,000 iterations, a GPU if there is one."""
     cfg = TrainConfig(env=EnvConfig(num_envs=2048), num_iterations=60_000, save_interval=500, device="auto")
@@ -68,7 +98,7 @@ def paper() -> TrainConfig:
     return cfg
 
 
-PRESETS = {"quick": quick, "cpu": cpu, "paper": paper}
+PRESETS = {"quick": quick, "cpu": cpu, "prior": prior, "paper": paper}
 
 
 def preset(name: str) -> TrainConfig:

@@ -114,9 +114,11 @@ class AMPRunner:
                         self.style.observe(t, info, done, self.env)
                     self.obs = self._obs(obs)
                     reward = self.reward_scale * (self.cfg.goal_weight * goal[t])  # the style part comes below
-                    time_outs = torch.as_tensor(np.logical_and(truncated, ~terminated), device=self.device)
+                    # No bootstrapping at a time-out (nor at a diverged env): the time is observed and
+                    # a knock after the limit counts for nothing, so the limit is part of the task;
+                    # a bootstrapped time-out would pay gamma * V for running out the clock.
                     self.alg.process_env_step(self.obs, reward.to(self.device), torch.as_tensor(done, device=self.device),
-                                              {"time_outs": time_outs})
+                                              {})
                     steps_info.append((info, done))
         finally:
             torch.set_num_threads(self._torch_threads)

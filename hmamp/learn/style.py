@@ -135,9 +135,9 @@ class StyleReward:
             self._style_sum += r_s[t]
             self._style_count += 1
             mean = self._style_sum / self._style_count
-            success = torch.from_numpy(info["success"])
+            knock = torch.from_numpy(info["knock"])
             budget = torch.from_numpy(np.asarray(info["knock_budget"])).float()
-            out[t] = success * beta * mean * budget * whole_episode
+            out[t] = knock * beta * mean * budget * whole_episode
             ended = torch.from_numpy(done)
             self._style_sum[ended] = 0.0
             self._style_count[ended] = 0.0

@@ -124,6 +124,21 @@ class Clip:
         return (head - head[-1]) @ rot.T
 
 
+    def angle_path_to_strike(self) -> np.ndarray:
+        """``(K, 9)`` the authors' 9 arm and tool angles (rad, :func:`authors_angles` times pi)
+        from the first frame to the strike, in the strike-plane frame of :meth:`head_path_to_strike`."""
+        k = self.strike_frame()
+        rot = strike_plane_rotation(self.keypoints[k, HIP], self.keypoints[k, FUNCTION])
+        return authors_angles(self.keypoints[: k + 1] @ rot.T) * math.pi
+
+
+def robot_clip_keypoints(keypoints: np.ndarray) -> np.ndarray:
+    """The robot's 7 feature keypoints ``(..., 7, 3)`` (pivot, elbow, wrist, grasp, handle, mid,
+    head) in the 8 roles of a clip (the joint-2 pivot serves as hip and shoulder)."""
+    kp = np.asarray(keypoints)
+    return np.concatenate([kp[..., :1, :], kp], axis=-2)
+
+
 def authors_angles(keypoints: np.ndarray) -> np.ndarray:
     """The authors' 9 ``ang_*`` columns (angle / pi) from ``(..., 8, 3)`` positions, in ANGLE_COLUMNS order."""
     kp = np.asarray(keypoints, dtype=np.float64)

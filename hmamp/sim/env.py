@@ -47,6 +47,7 @@ from hmamp.errors import UserError
 from hmamp.sim import gen3
 from hmamp.sim.env_config import EnvConfig, check_config
 from hmamp.sim.backend import MujocoBackend, PhysicsBackend
+from hmamp.sim.blows import BLOW_WINDOW, CONTACT_FORCE, Blows  # noqa: F401  (re-exported)
 from hmamp.sim.scene import BLOCK_HALF, KEYPOINT_SITES, NAIL_PROTRUSION, TABLE_Z, load_model
 from hmamp.sim.task_space import HeadJacobian, joint_velocities
 
@@ -125,6 +126,7 @@ class HammerEnv:
         self._v_ref = np.zeros((n, 7))
         self._prev_action = np.zeros((n, self.action_dim), np.float32)
         self._step = np.zeros(n, np.int64)
+        self.blows = Blows(n, self.velocity_limit, cfg.knock_force, cfg.clear_height, self.backend.timestep)
         self._return = np.zeros(n)
         self._nail_xy = np.zeros((n, 2))
         self.start_poses = None  # a hmamp.sim.start_poses.StartPoses, see set_start_poses
@@ -173,6 +175,7 @@ class HammerEnv:
         qvel[:, :7] = qd
         self.backend.set_state(ids, np.column_stack([home, np.zeros(k)]), qvel, home)
         self.backend.forward(ids)
+        self.blows.reset(ids, self.backend.sensordata[ids][:, self._s_kp[6]], qd)
         self._q_ref[ids] = home
         self._v_ref[ids] = qd
         self._prev_action[ids] = 0.0
@@ -281,17 +284,21 @@ class HammerEnv:
         nail = last[:, self._s_nail]
 
         diverged |= ~np.isfinite(sens).all(axis=(1, 2))
-        success = (peak_force >= cfg.knock_force) & ~failed_contact & ~diverged
         failure = failed_contact & ~diverged
+        blow = self.blows.step(force, fmag, head, nail, failure | diverged)
         self._step += 1
         timeout = self._step >= cfg.episode_steps
-        terminated = success | failure
+        blows_done = blow["over"] & (self.blows.count >= cfg.max_blows) if cfg.max_blows > 0 else np.zeros(n, bool)
+        terminated = blows_done | failure
         truncated = (timeout | diverged) & ~terminated
+        done = terminated | truncated
+        success = done & (self.blows.count > 0) & ~failure & ~diverged
 
         dist = np.linalg.norm(head - nail, axis=1)
         budget = self.knock_budget(self._step - 1)
         terms = {
-            "force": cfg.w_force * np.minimum(peak_force / cfg.force_scale, 1.0) * budget,
+            # paid once per blow, in the step its force first passes knock_force
+            "force": cfg.w_force * np.minimum(peak_force / cfg.force_scale, 1.0) * budget * blow["knock"],
             "distance": cfg.w_distance * (1.0 - np.tanh(dist)),
             "torque": -cfg.w_torque * (tau.mean(axis=1) ** 2).sum(axis=1),
             "action_rate": -cfg.w_action_rate * ((a - self._prev_action) ** 2).sum(axis=1),
@@ -304,8 +311,12 @@ class HammerEnv:
         self._return += reward
         self._prev_action[:] = a
 
+        head_sub = sens[:, :, self._s_kp[6]]  # (N, nsub, 3) the head at every substep
+        impact_speed, impact_qvel = self.blows.impact(fmag, head_sub, qvel[:, :, :7])
         info: dict[str, Any] = {
             "reward_terms": terms,
+            "knock": blow["knock"],  # a blow's force first passed knock_force in this step (it pays)
+            "blows": self.blows.count.copy(),  # blows counted in the episode so far
             "knock_budget": budget,  # what a knock in this step is worth, relative to one at step 0
             "success": success,
             "failure": failure,
@@ -314,10 +325,15 @@ class HammerEnv:
             "keypoints": keypoints.astype(np.float32),
             "target": nail.astype(np.float32),
             "signals": {
-                "impulse": impulse.astype(np.float32),
+                "impulse": impulse.astype(np.float32),  # N*s, every head-nail contact of the step
+                "blow_impulse": blow["impulse"].astype(np.float32),  # N*s, the blow's contact only
                 "peak_force": peak_force.astype(np.float32),
                 "force_trace": fmag.astype(np.float32),  # (N, nsub) |F| at every physics substep, N
                 "energy": energy.astype(np.float32),
+                # sum_i integral tau_i omega_i dt: the work the arm gets back while lowering counts against it
+                "energy_signed": ((tau * qvel[:, :, :7]).sum(axis=(1, 2)) * dt).astype(np.float32),
+                "impact_speed": impact_speed.astype(np.float32),  # m/s, head speed as it first touched the nail
+                "impact_qvel_fraction": impact_qvel.astype(np.float32),  # |qd_i| / limit_i at that instant
                 "torque": tau.mean(axis=1).astype(np.float32),
                 "qvel": qvel[:, -1, :7].astype(np.float32),
                 "peak_qvel": peak_qvel.astype(np.float32),
@@ -326,7 +342,6 @@ class HammerEnv:
             },
             "diverged": int(diverged.sum()),
         }
-        done = terminated | truncated
         ids = np.flatnonzero(done)
         if len(ids):
             info["episode"] = {

@@ -35,7 +35,13 @@ class EnvConfig:
         turn_rate: rad/s per unit action, cartesian mode.
         null_gain: 1/s, cartesian mode: the arm's posture drifts back toward home.
         action_clip: actions are clipped to +- this.
-        knock_force: N, peak head-nail force over the substeps that counts as a knock.
+        knock_force: N, peak head-nail force over the substeps that knocks (starts a blow).
+        max_blows: the episode ends once this many blows are over (1: at the end of the first
+            blow, the metrics' blow; 0: only at the time limit or a failure, so that a policy
+            that strikes early loses no per-step reward and repeated blows, as a person drives
+            a nail, are a cycle that starts where the human clips start, at the strike point).
+        clear_height: m; after a blow, the next one counts only once the head has lifted this
+            high above the nail head.
         w_force: weight of the force term min(F / force_scale, 1).
         force_scale: N, F_d.
         force_budget_steps: a time budget for the strike: a knock at step t <= budget is paid
@@ -78,6 +84,8 @@ class EnvConfig:
     null_gain: float = 1.0
     action_clip: float = 10.0
     knock_force: float = 20.0
+    max_blows: int = 1
+    clear_height: float = 0.05
     w_force: float = 1e5
     force_scale: float = 100.0
     force_budget_steps: int = 0
@@ -105,6 +113,8 @@ def check_config(cfg: EnvConfig) -> EnvConfig:
         (cfg.head_speed > 0 and cfg.turn_rate > 0, "env.head_speed", "head_speed and turn_rate must be > 0"),
         (cfg.null_gain >= 0, "env.null_gain", "must be >= 0 (1/s)"),
         (cfg.force_budget_steps >= 0, "env.force_budget_steps", "must be >= 0"),
+        (cfg.max_blows >= 0, "env.max_blows", "must be >= 0 (0 = until the time limit)"),
+        (cfg.clear_height >= 0, "env.clear_height", "must be >= 0 (m)"),
         (0.0 <= cfg.start_pose_fraction <= 1.0, "env.start_pose_fraction", "must be in [0, 1]"),
         (cfg.start_pose_pitch in ("clip", "level"), "env.start_pose_pitch", "must be 'clip' or 'level'"),
         (cfg.threads >= 0, "env.threads", "must be >= 0"),

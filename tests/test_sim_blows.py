@@ -1,0 +1,63 @@
+"""Blows: the force term pays once per blow, a blow's impulse is integrated over its whole
+contact, repeated blows count only after the head lifts clear (``env.max_blows``)."""
+
+import numpy as np
+
+from hmamp.sim.env import BLOW_WINDOW, CONTACT_FORCE, EnvConfig, HammerEnv
+from hmamp.sim.scripted import scripted_strike_actions
+
+NAILS = np.array([[0.6, 0.0], [0.52, 0.12]])
+
+
+def strike(max_blows: int = 1, steps: int | None = None):
+    env = HammerEnv(EnvConfig(num_envs=2, threads=1, randomize=False, obs_noise=False, max_blows=max_blows), seed=0)
+    env.reset(nail_xy=NAILS)
+    actions = scripted_strike_actions(env, speed=0.3)
+    log = []
+    for t in range(len(actions) + (steps or 0)):
+        a = actions[min(t, len(actions) - 1)]
+        _, _, term, trunc, info = env.step(a)
+        log.append((info, term | trunc, env.backend.timestep))
+        if max_blows and (term | trunc).all():
+            break
+    return env, log
+
+
+def test_a_blow_pays_once_and_its_impulse_covers_the_whole_contact():
+    env, log = strike()
+    knocks = np.array([info["knock"] for info, _, _ in log])
+    assert (knocks.sum(axis=0) == 1).all()  # one blow per env
+    force_paid = np.array([info["reward_terms"]["force"] for info, _, _ in log])
+    assert ((force_paid > 0) == knocks).all()  # the force term pays in the knock step only
+    blow = np.array([info["signals"]["blow_impulse"] for info, _, _ in log]).sum(axis=0)
+    step_impulse = np.array([info["signals"]["impulse"] for info, _, _ in log])
+    knock_step = knocks.argmax(axis=0)
+    for i in range(2):
+        # the blow holds at least the knock step's contact, and at most the window's worth more
+        assert np.linalg.norm(blow[i]) >= np.linalg.norm(step_impulse[knock_step[i], i]) * 0.5
+        assert blow[i][2] < -0.3  # N*s, down on the nail
+    ended = np.array([done for _, done, _ in log])
+    last = ended.argmax(axis=0)
+    assert ((last - knock_step) <= int(np.ceil(BLOW_WINDOW / env.cfg.control_dt))).all()
+    assert all(log[last[i]][0]["success"][i] for i in range(2))
+
+
+def test_touching_the_nail_without_a_knock_pays_no_force():
+    env = HammerEnv(EnvConfig(num_envs=1, threads=1, randomize=False, obs_noise=False, knock_force=1e9), seed=0)
+    env.reset(nail_xy=NAILS[:1])
+    touched = False
+    for a in scripted_strike_actions(env, speed=0.3):
+        _, _, term, trunc, info = env.step(a)
+        touched |= bool(info["signals"]["peak_force"][0] > CONTACT_FORCE)
+        assert info["reward_terms"]["force"][0] == 0.0 and not info["knock"][0]
+        if (term | trunc).any():
+            break
+    assert touched
+
+
+def test_without_a_blow_limit_the_episode_goes_on_and_a_pressed_hammer_is_no_second_blow():
+    env, log = strike(max_blows=0, steps=20)
+    knocks = np.array([info["knock"] for info, _, _ in log]).sum(axis=0)
+    ended = np.array([done for _, done, _ in log]).any(axis=0)
+    assert (knocks == 1).all() and not ended.any()  # the head stays on the nail: not armed again
+    assert (log[-1][0]["blows"] == 1).all()
