@@ -9,6 +9,14 @@ similarity transform), other points from where they were last seen. Each frame t
 starting guesses (last position, constant-acceleration prediction, rigid-group prediction) at a
 fine and a coarse pyramid and keeps the accepted result with the smallest forward–backward error.
 
+LK alone can slide along a line or jump to a look-alike marker and still pass every one of those
+checks. So each frame the points of a rigid group are then checked against each other
+(:func:`hmamp.motion.rigid.check_rigid`): a point the group's similarity fit does not explain
+within ``rigid_tol`` is *rejected* (lost), and looked for again near where the fit puts it (LK from
+that guess, then a rotated-template search); a frame where the fit itself fails loses the whole
+group and is reported in :attr:`TrackResult.rigid_failed`. ``TrackerParams(rigid_check=False)``
+is the tracker as it was before the check.
+
 :func:`fill_gaps` then interpolates short gaps and refuses long ones.
 """
 
@@ -21,6 +29,7 @@ import cv2
 import numpy as np
 
 from hmamp.errors import UserError
+from hmamp.motion.rigid import Similarity, check_rigid, fit_similarity, template_search
 
 
 @dataclass
@@ -34,6 +43,18 @@ class TrackerParams:
     iterations: int = 40
     predict_acceleration: bool = True
     fine_levels: tuple[int, ...] = (0, 1)
+    rigid_check: bool = True  # check rigid groups' points against each other (False: the old tracker)
+    rigid_tol: float = 2.0  # px, a group point farther than this from the group's fit is rejected...
+    rigid_tol_frac: float = 0.03  # ...or this fraction of the group's size, if larger (perspective)
+    recover: tuple[str, ...] = ("lk", "template")  # how a rejected point is looked for again
+    search_radius: int = 10  # px around the fit's prediction, template search
+    lost_radius: int = 24  # px around the extrapolated fit's prediction per frame lost, when LK lost the group
+    redetect_spins: tuple[float, ...] = (0.0, -20.0, 20.0, -40.0, 40.0)  # deg of extra tool turn tried then
+    template_ncc: float = 0.7  # smallest correlation of a template match
+    anchor: bool = True  # refine group points by the first frame's patch (stops LK's drift)
+    anchor_radius: int = 3  # px
+    anchor_ncc: float = 0.8  # smallest correlation with the first-frame patch for a group point to count
+    anchor_keep: float = 1.0  # px, LK's point is kept where the first-frame patch's match is this close
 
 
 def to_gray(frame: np.ndarray) -> np.ndarray:
@@ -95,9 +116,17 @@ class PointTracker:
                 raise UserError(f"nothing to track at point {name!r} ({q[0]:g}, {q[1]:g}): the image is flat "
                                 "there (no person, tool or marker?); mark a textured spot", where)
         self.group_of = {i: list(g) for g in groups for i in g}
+        self.groups = [list(g) for g in groups if len(g) >= 3]  # rigid check needs >= 3 points
         self.t = 0
         self.history = [pts.copy()]  # positions per frame (NaN where lost)
+        self.predicted = [pts.copy()]  # where the rigid fits put the group points (NaN: no fit)
+        self.rejected = [np.zeros(len(pts), bool)]  # LK found it, the rigid check refused it
+        self.rigid_failed = [""]  # per frame: why a group's fit failed ('' = none did)
+        self.fits: list[list[Similarity | None]] = [[Similarity(1 + 0j, 0j) for _ in self.groups]]
+        self.last_scale = [1.0 for _ in self.groups]
+        self.group_size = [float(max(np.linalg.norm(pts[a] - pts[b]) for a in g for b in g)) for g in self.groups]
         self.ref_gray = [gray] * len(pts)  # last frame where each point was tracked
+        self.first_gray = gray
         self.ref_t = np.zeros(len(pts), int)
         self.ref_pts = pts.copy()
 
@@ -184,6 +213,13 @@ class PointTracker:
             if g is not None:
                 guesses.append(g[None])
             self._search([i], gray, guesses, found)
+        predicted = np.full((n, 2), np.nan)
+        rejected = np.zeros(n, bool)
+        why: list[str] = []
+        fits: list[Similarity | None] = []
+        for gi, g in enumerate(self.groups):
+            fit = self._check_group(gi, g, gray, found, predicted, rejected, why) if self.p.rigid_check else None
+            fits.append(fit)
         out = np.full((n, 2), np.nan)
         fb_all = np.full(n, np.inf)
         for i, (q, fb) in found.items():
@@ -193,7 +229,133 @@ class PointTracker:
             self.ref_t[i] = self.t
             self.ref_pts[i] = q
         self.history.append(out)
+        self.predicted.append(predicted)
+        self.rejected.append(rejected)
+        self.rigid_failed.append("; ".join(why))
+        self.fits.append(fits)
         return out, fb_all
+
+    def _check_group(self, gi: int, g: list[int], gray: np.ndarray, found: dict[int, tuple[np.ndarray, float]],
+                     predicted: np.ndarray, rejected: np.ndarray, why: list[str]) -> Similarity | None:
+        """Rigid check of group ``g`` on this frame's ``found`` points (edited in place); returns the fit.
+
+        Points the fit rejects and points LK lost are looked for again: near the fit's prediction
+        when at least three points agree, else (LK lost the group) near where the group's motion
+        so far says they went, with a wider template search, and the whole group is checked again.
+        """
+        ref = self.history[0][g]
+        tol = max(self.p.rigid_tol, self.p.rigid_tol_frac * self.group_size[gi])
+
+        def current() -> np.ndarray:
+            return np.array([found[i][0] if i in found else (np.nan, np.nan) for i in g])
+
+        def keep_inliers(chk) -> None:
+            for k, i in enumerate(g):
+                if i in found and not chk.inlier[k]:
+                    rejected[i] = True
+                    del found[i]
+
+        chk = check_rigid(ref, current(), tol, self.last_scale[gi])
+        if chk.fit is not None and self.p.anchor:
+            # LK follows the last frame and drifts; the first frame's patch, turned as the tool
+            # turned, does not: a point it does not recognise is dropped, one it finds elsewhere moved
+            for k, i in enumerate(g):
+                if i in found:
+                    q, score = template_search(self.first_gray, ref[k], gray, found[i][0], chk.fit.a,
+                                               self.p.window, self.p.anchor_radius)
+                    if score < self.p.anchor_ncc:  # blurred beyond recognition, or not the marker
+                        del found[i]
+                        rejected[i] = True
+                    elif np.linalg.norm(q - found[i][0]) > self.p.anchor_keep:  # LK drifted
+                        found[i] = (q, found[i][1])
+                    # else LK agrees, and is the more precise (template peaks are parabola fits)
+            chk = check_rigid(ref, current(), tol, self.last_scale[gi])
+        keep_inliers(chk)
+        if chk.fit is not None and chk.inlier.sum() >= 3:
+            for k, i in enumerate(g):
+                if i not in found:
+                    q = self._recover(i, gi, chk.predicted[k], chk.fit, gray, tol)
+                    if q is not None:
+                        found[i] = (q, 0.0)
+        else:
+            guess = self._extrapolate(gi) or chk.fit
+            if guess is not None and "template" in self.p.recover:
+                chk = self._redetect(gi, g, guess, gray, found, tol)
+                keep_inliers(chk)
+            if chk.fit is None:
+                why.append(chk.failed)
+                return None
+        have = [k for k, i in enumerate(g) if i in found]
+        fit = fit_similarity(ref[have], current()[have]) if len(have) >= 2 else chk.fit
+        predicted[g] = fit.apply(ref)
+        self.last_scale[gi] = fit.scale
+        return fit
+
+    def _recover(self, i: int, gi: int, guess: np.ndarray, fit: Similarity, gray: np.ndarray,
+                 tol: float) -> np.ndarray | None:
+        """Look for rejected or lost point ``i`` near ``guess`` (the rigid fit's prediction)."""
+        for how in self.p.recover:
+            if how == "lk":
+                for levels in self.p.fine_levels:
+                    q, ok, fb = self._lk(self.ref_gray[i], gray, self.ref_pts[i][None], guess[None], levels)
+                    if np.linalg.norm(q[0] - guess) <= tol and self._accept(i, q[0], bool(ok[0]), float(fb[0]), gray):
+                        return q[0]
+            elif how == "template":
+                q, score = self._template(i, gi, fit, self.history[0][i], gray, self.p.search_radius)
+                if score >= self.p.template_ncc and np.linalg.norm(q - guess) <= tol:
+                    return q
+            else:
+                raise ValueError(f"unknown recovery {how!r}")
+        return None
+
+    def _redetect(self, gi: int, g: list[int], guess: Similarity, gray: np.ndarray,
+                  found: dict[int, tuple[np.ndarray, float]], tol: float):
+        """Search for the lost members of group ``g`` around ``guess``, trying a few extra turns of
+        the tool (the motion since the last good frame is uncertain); adds the best-agreeing set to
+        ``found`` and returns its rigid check."""
+        ref = self.history[0][g]
+        lost_for = self.t - max(self.ref_t[i] for i in g)
+        radius = min(self.p.lost_radius * lost_for, 3 * self.p.lost_radius)
+        best, best_key, best_cand = None, None, None
+        for spin in self.p.redetect_spins:
+            cand = np.array([found[i][0] if i in found else (np.nan, np.nan) for i in g])
+            turned = Similarity(guess.a * np.exp(1j * np.radians(spin)), guess.b)
+            c = complex(np.mean(ref @ [1, 1j]))
+            turned = Similarity(turned.a, guess.a * c + guess.b - turned.a * c)  # turn about the centre
+            for k, i in enumerate(g):
+                if i not in found:
+                    q, score = self._template(i, gi, turned, ref[k], gray, radius)
+                    if score >= self.p.template_ncc:
+                        cand[k] = q
+            chk = check_rigid(ref, cand, tol, self.last_scale[gi])
+            key = (int(chk.inlier.sum()), -float(np.nansum(chk.residual[chk.inlier])))
+            if best_key is None or key > best_key:
+                best, best_key, best_cand = chk, key, cand
+        for k, i in enumerate(g):
+            if best.inlier[k] and i not in found:
+                found[i] = (best_cand[k], 0.0)
+        return best
+
+    def _template(self, i: int, gi: int, fit: Similarity, ref_pt: np.ndarray, gray: np.ndarray,
+                  radius: int) -> tuple[np.ndarray, float]:
+        """Search for point ``i`` around ``fit``'s prediction with its first-frame patch turned by
+        ``fit`` (drift-free, unlike the last good patch); (found px, score; -1 outside the frame)."""
+        guess = fit.apply(ref_pt[None])[0]
+        q, score = template_search(self.first_gray, self.history[0][i], gray, guess, fit.a, self.p.window, radius)
+        w, h = self.size
+        return q, score if 0 <= q[0] <= w - 1 and 0 <= q[1] <= h - 1 else -1.0
+
+    def _extrapolate(self, gi: int) -> Similarity | None:
+        """The group's fit now, continued at constant velocity from its last two good fits."""
+        good = [(t, f[gi]) for t, f in enumerate(self.fits) if f[gi] is not None][-2:]
+        if len(good) < 2:
+            return None
+        (t1, f1), (t2, f2) = good
+        x = (self.t - t2) / (t2 - t1)
+        a = complex(f2.a * (f2.a / f1.a) ** x)
+        c = complex(np.mean(self.history[0][self.groups[gi]] @ [1, 1j]))
+        c1, c2 = f1.a * c + f1.b, f2.a * c + f2.b
+        return Similarity(a, c2 + (c2 - c1) * x - a * c)
 
 
 @dataclass
@@ -203,6 +365,9 @@ class TrackResult:
     names: tuple[str, ...]
     points: np.ndarray  # (T, N, 2) px, NaN where lost
     fb_error: np.ndarray  # (T, N) px forward–backward error (0 on frame 0, inf where LK failed)
+    predicted: np.ndarray | None = None  # (T, N, 2) px where the rigid fits put group points (NaN: none)
+    rejected: np.ndarray | None = None  # (T, N) bool: LK found the point, the rigid check refused it
+    rigid_failed: tuple[str, ...] = ()  # (T,) why a rigid fit failed in that frame ('' = none did)
 
     @property
     def lost(self) -> np.ndarray:
@@ -221,7 +386,12 @@ def track_frames(frames: Iterable[np.ndarray], points: np.ndarray, names: Sequen
     for frame in it:
         _, fb = tracker.update(frame)
         fbs.append(fb)
-    return TrackResult(tuple(names), np.array(tracker.history), np.array(fbs))
+    return tracker_result(tracker, np.array(fbs))
+
+
+def tracker_result(tracker: PointTracker, fb_error: np.ndarray) -> TrackResult:
+    return TrackResult(tracker.names, np.array(tracker.history), fb_error, np.array(tracker.predicted),
+                       np.array(tracker.rejected), tuple(tracker.rigid_failed))
 
 
 def lost_runs(lost: np.ndarray) -> list[tuple[int, int]]:
