@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import os
 
 import numpy as np
 import pytest
@@ -20,7 +19,6 @@ from hmamp.motion.retarget import GEN3_PIVOT_HEIGHT, GEN3_UPPER_ARM, action_span
 from hmamp.motion.synthetic_video import keypoint_paths, render_video
 from hmamp.motion.tracking import fill_gaps, lost_runs, track_frames
 from hmamp.motion.video import (
-    MediaPipePoseDetector,
     PointsPoseDetector,
     extract,
     iter_frames,
@@ -212,45 +210,8 @@ def test_video_with_no_person(tmp_path, capsys):
     assert "nothing to track" in line and "no person" in line
 
 
-def test_mediapipe_missing_model_error(videos, monkeypatch, capsys):
-    monkeypatch.delenv("HMAMP_POSE_MODEL", raising=False)
+def test_mediapipe_missing_model_file_error(videos, capsys):
     v = videos["clean"]
-    line = run_error(["motion", "extract", str(v.path), "--tool-points", fmt(v.keypoints[0, 4:]),
-                      "--pose", "mediapipe"], capsys)
-    assert "pose_landmarker_full.task" in line and "--pose-model" in line
     line = run_error(["motion", "extract", str(v.path), "--tool-points", fmt(v.keypoints[0, 4:]),
                       "--pose", "mediapipe", "--pose-model", "/nonexistent/pose.task"], capsys)
-    assert "pose model file not found" in line
-
-
-@pytest.mark.skipif(importlib.util.find_spec("mediapipe") is not None, reason="mediapipe is installed")
-def test_mediapipe_not_installed_error(tmp_path, monkeypatch):
-    model = tmp_path / "pose_landmarker_full.task"
-    model.write_bytes(b"\0")
-    monkeypatch.setenv("HMAMP_POSE_MODEL", str(model))
-    with pytest.raises(UserError, match=r"pip install 'hmamp\[mediapipe\]'"):
-        MediaPipePoseDetector(None)
-
-
-MODEL = os.environ.get("HMAMP_POSE_MODEL", "")
-
-
-@pytest.mark.skipif(importlib.util.find_spec("mediapipe") is None, reason="mediapipe not installed (pip install 'hmamp[mediapipe]')")
-@pytest.mark.skipif(not os.path.isfile(MODEL), reason="no pose model: set HMAMP_POSE_MODEL to a pose_landmarker_*.task file")
-def test_mediapipe_detector_on_rendered_video(videos):
-    """The MediaPipe path end to end. BlazePose is trained on people, not drawings: where it finds
-    no one in the rendered arm, the run must end with the one-line 'no person' error."""
-    v = videos["clean"]
-    det = MediaPipePoseDetector(MODEL)
-    frame = next(iter_frames(v.path))
-    pose = det.detect(frame, 0)
-    if pose is not None:
-        assert pose.sides == ("right", "left") and pose.image_xy.shape == (2, 5, 2)
-        assert pose.visibility.shape == (2, 5) and np.isfinite(pose.image_xy).all()
-    det.close()
-    try:
-        res = extract(v.path, v.keypoints[0, 4:], MediaPipePoseDetector(MODEL), progress=False)
-    except UserError as e:
-        assert "no person found" in str(e) or "lost" in str(e)
-    else:
-        assert res.clip.num_frames >= 3 and np.isfinite(res.clip.keypoints).all()
+    assert "pose model file not found" in line and "--pose-model=/nonexistent/pose.task" in line

@@ -2,10 +2,12 @@
 
 The body comes from a :class:`PoseDetector`: :class:`PointsPoseDetector` follows hip, shoulder,
 elbow and wrist marked on the first frame (markers on the joints, no model needed);
-:class:`MediaPipePoseDetector` runs MediaPipe's Pose Landmarker (BlazePose) on every frame. The
-four tool points (grasp, handle, mid, function) are marked on the first frame and followed by the
-Lucas–Kanade tracker of :mod:`hmamp.motion.tracking`. :func:`extract` joins them, fills short
-gaps and hands the image keypoints to :func:`hmamp.motion.retarget.retarget`.
+:class:`hmamp.motion.pose.MediaPipePoseDetector` runs BlazePose on every frame (in the pose
+environment). The four tool points (grasp, handle, mid, function) are marked on the first frame
+and followed by the tracker of :mod:`hmamp.motion.tracking`, which checks them against each other
+as one rigid body. :func:`extract` joins them, fills short gaps (a tool point lost while the rest
+of the tool was verified is put where the rigid fit says, the rest interpolated) and hands the
+image keypoints to :func:`hmamp.motion.retarget.retarget`.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import numpy as np
 from hmamp.errors import UserError
 from hmamp.fileio import atomic_path
 from hmamp.motion.clip import ROLES, Clip
+from hmamp.motion.pose import MEDIAPIPE_LANDMARKS, MediaPipePoseDetector, resolve_pose_model  # noqa: F401
 from hmamp.motion.retarget import retarget
 from hmamp.motion.tracking import PointTracker, TrackerParams, fill_gaps, frames_text, lost_runs
 from hmamp.progress import bar
@@ -30,12 +33,6 @@ from hmamp.progress import bar
 BODY_ROLES = ("hip", "shoulder", "elbow", "wrist", "hand")
 MARKED_BODY_ROLES = BODY_ROLES[:4]  # what --body-points marks
 TOOL_ROLES = ROLES[4:]  # grasp, handle, mid, function
-POSE_MODEL_ENV = "HMAMP_POSE_MODEL"
-POSE_MODEL_HELP = ("download pose_landmarker_full.task (or _heavy) from Google's MediaPipe Pose Landmarker "
-                   "models page (ai.google.dev/edge/mediapipe/solutions/vision/pose_landmarker#models) and "
-                   f"pass --pose-model PATH or set {POSE_MODEL_ENV}")
-# MediaPipe Pose landmark indices per side: hip, shoulder, elbow, wrist, index finger (the hand).
-MEDIAPIPE_LANDMARKS = {"left": (23, 11, 13, 15, 19), "right": (24, 12, 14, 16, 20)}
 
 
 def parse_points(text: str, names: Sequence[str], option: str) -> np.ndarray:
@@ -147,77 +144,6 @@ class PointsPoseDetector:
         self.tracker = None
 
 
-def resolve_pose_model(path: str | os.PathLike | None) -> Path:
-    """The Pose Landmarker model file: ``path``, else $HMAMP_POSE_MODEL; never downloaded."""
-    chosen = path or os.environ.get(POSE_MODEL_ENV)
-    where = "--pose-model" if path else POSE_MODEL_ENV
-    if not chosen:
-        raise UserError(f"no MediaPipe pose model given: {POSE_MODEL_HELP}", "--pose-model")
-    p = Path(chosen)
-    if not p.is_file():
-        raise UserError(f"pose model file not found: {POSE_MODEL_HELP}", f"{where}={p}")
-    return p
-
-
-class MediaPipePoseDetector:
-    """MediaPipe Pose Landmarker (BlazePose), VIDEO running mode, one person.
-
-    Returns both arms (``sides = ("right", "left")``, the person's own right and left); the tool
-    arm is chosen afterwards (:func:`choose_side`).
-    """
-
-    sides = ("right", "left")
-
-    def __init__(self, model_path: str | os.PathLike | None, min_confidence: float = 0.5) -> None:
-        model = resolve_pose_model(model_path)
-        try:
-            import mediapipe as mp
-            from mediapipe.tasks.python import BaseOptions, vision
-        except ImportError:
-            raise UserError("the mediapipe pose detector needs the mediapipe package: "
-                            "pip install 'hmamp[mediapipe]'", "--pose mediapipe") from None
-        self._mp = mp
-        options = vision.PoseLandmarkerOptions(
-            base_options=BaseOptions(model_asset_path=str(model)),
-            running_mode=vision.RunningMode.VIDEO,
-            num_poses=1,
-            min_pose_detection_confidence=min_confidence,
-            min_pose_presence_confidence=min_confidence,
-            min_tracking_confidence=min_confidence,
-        )
-        try:
-            self._landmarker = vision.PoseLandmarker.create_from_options(options)
-        except (RuntimeError, ValueError) as e:
-            raise UserError(f"cannot load the pose model: {e}", str(model)) from None
-        self._last_ms = -1
-
-    def detect(self, frame: np.ndarray, timestamp_ms: int) -> PoseFrame | None:
-        mp = self._mp
-        ts = max(int(timestamp_ms), self._last_ms + 1)  # VIDEO mode needs increasing timestamps
-        self._last_ms = ts
-        rgb = np.ascontiguousarray(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
-        result = self._landmarker.detect_for_video(mp.Image(image_format=mp.ImageFormat.SRGB, data=rgb), ts)
-        if not result.pose_landmarks:
-            return None
-        h, w = frame.shape[:2]
-        marks = result.pose_landmarks[0]
-        world = result.pose_world_landmarks[0] if result.pose_world_landmarks else None
-        xy = np.empty((2, len(BODY_ROLES), 2))
-        vis = np.empty((2, len(BODY_ROLES)))
-        wxyz = np.full((2, len(BODY_ROLES), 3), np.nan)
-        for s, side in enumerate(self.sides):
-            for k, idx in enumerate(MEDIAPIPE_LANDMARKS[side]):
-                m = marks[idx]
-                xy[s, k] = m.x * w, m.y * h
-                vis[s, k] = float(m.visibility if m.visibility is not None else 1.0)
-                if world is not None:
-                    wxyz[s, k] = world[idx].x, world[idx].y, world[idx].z
-        return PoseFrame(self.sides, xy, vis, wxyz if world is not None else None)
-
-    def close(self) -> None:
-        self._landmarker.close()
-
-
 def choose_side(poses: Sequence[PoseFrame | None], arm: str) -> int:
     """Index into ``sides`` of the tool arm: as asked, or (``auto``) the best-seen arm
     (mean visibility of shoulder, elbow, wrist and hand over the frames)."""
@@ -280,15 +206,25 @@ def extract(video: str | Path, tool_points: np.ndarray, detector: PoseDetector, 
             body[t, seen] = p.image_xy[side, :4][seen]
     kp = np.concatenate([body, np.array(tool_track)], axis=1)
     lost = ~np.isfinite(kp).all(axis=-1)
-    filled, gaps = fill_gaps(kp, ROLES, max_gap, where=where)
+    # a tool point lost while >= 3 of the 4 were verified goes where the rigid fit puts it
+    pred = np.array(tracker.predicted)
+    verified = (~lost[:, 4:]).sum(axis=1) >= 3
+    use = lost[:, 4:] & verified[:, None] & np.isfinite(pred).all(axis=-1)
+    gappy = kp.copy()
+    gappy[:, 4:][use] = pred[use]
+    filled, gaps = fill_gaps(gappy, ROLES, max_gap, where=where)
     clip, summary = retarget(filled, info.fps, name or info.path.stem, info.size, smooth_window, crop, where=where)
     a, b = summary["crop"]
     summary["crop"] = [gaps.start + a, gaps.start + b]
+    rej = np.array(tracker.rejected)
     report = {
         "video": where, "frames": len(poses), "fps": info.fps, "image_size": list(info.size),
         "pose": type(detector).__name__, "side": side_name,
         "lost_frames": {r: frames_text(lost_runs(lost[:, i])) for i, r in enumerate(ROLES) if lost[:, i].any()},
         "interpolated": {k: frames_text(v) for k, v in gaps.interpolated.items()},
+        "rigid_predicted": {r: frames_text(lost_runs(use[:, i])) for i, r in enumerate(TOOL_ROLES) if use[:, i].any()},
+        "rigid_rejected": {r: frames_text(lost_runs(rej[:, i])) for i, r in enumerate(TOOL_ROLES) if rej[:, i].any()},
+        "rigid_failed_frames": {str(t): w for t, w in enumerate(tracker.rigid_failed) if w},
         "kept_after_gaps": [gaps.start, gaps.stop],
         "clip_frames": clip.num_frames, "clip_duration_s": clip.duration, **summary,
     }

@@ -17,11 +17,12 @@ def register(gsub: argparse._SubParsersAction) -> None:
     p.add_argument("--tool-points", required=True, metavar="'x,y;x,y;x,y;x,y'",
                    help="tool points on the first frame, px: grasp; handle; mid (handle meets head); function (striking face)")
     p.add_argument("--pose", choices=("points", "mediapipe"), default="points",
-                   help="body keypoints: 'points' tracks --body-points; 'mediapipe' runs the Pose Landmarker (default: points)")
+                   help="body keypoints: 'points' tracks --body-points; 'mediapipe' runs BlazePose (needs 'make pose'; default: points)")
     p.add_argument("--body-points", metavar="'x,y;x,y;x,y;x,y'",
                    help="with --pose points: hip; shoulder; elbow; wrist of the tool arm on the first frame, px")
     p.add_argument("--pose-model", metavar="PATH",
-                   help="with --pose mediapipe: pose_landmarker_*.task file (default: $HMAMP_POSE_MODEL)")
+                   help="with --pose mediapipe: your own pose_landmarker_*.task file (default: $HMAMP_POSE_MODEL, "
+                        "else the BlazePose full model that the pose environment's mediapipe ships)")
     p.add_argument("--arm", choices=("right", "left", "auto"), default="auto",
                    help="the person's tool arm for --pose mediapipe; auto = the better-seen arm (default)")
     p.add_argument("--out", metavar="PATH", help="clip file to write (default: <VIDEO stem>_IMG2ARM.json)")
@@ -78,4 +79,9 @@ def run_extract(args: argparse.Namespace) -> int:
     print(f"wrote {out}: {r['clip_frames']} frames ({r['clip_duration_s']:.3f} s) from frames "
           f"{r['crop'][0]}-{r['crop'][1] - 1} of {r['frames']}, scale {1000 * r['mapping']['scale_m_per_px']:.3f} mm/px"
           f"{', mirrored' if r['mapping']['mirrored'] else ''}; lost frames: {lost}")
+    if r["rigid_rejected"]:
+        print("tool points refused by the rigid check (tracked onto something else): "
+              + "; ".join(f"{k} {v}" for k, v in r["rigid_rejected"].items()))
+    if r["rigid_failed_frames"]:
+        print(f"rigid fit of the tool failed in frames {', '.join(r['rigid_failed_frames'])}")
     return 0
