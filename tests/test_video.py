@@ -16,8 +16,8 @@ from hmamp.errors import UserError
 from hmamp.motion.clip import FEATURE_ROLE_INDEX, ROLES, load_clip
 from hmamp.motion.features import amp_features
 from hmamp.motion.retarget import GEN3_PIVOT_HEIGHT, GEN3_UPPER_ARM, action_span, direct_mapping, point_speed
-from hmamp.motion.synthetic_video import keypoint_paths, render_video
-from hmamp.motion.tracking import fill_gaps, lost_runs, track_frames
+from hmamp.motion.synthetic_video import HARD_VIDEO, keypoint_paths, render_video
+from hmamp.motion.tracking import TrackerParams, fill_gaps, lost_runs, track_frames
 from hmamp.motion.video import (
     PointsPoseDetector,
     extract,
@@ -41,13 +41,51 @@ def videos(tmp_path_factory):
         "occluded": render_video(d / "occluded.mp4", occlude=OCCLUDED),
         "long_gap": render_video(d / "long_gap.mp4", occlude=range(14, 26)),
         "left": render_video(d / "left.mp4", facing="left"),
+        "hard": render_video(d / "hard.mp4", **HARD_VIDEO),
     }
 
 
-def track(video):
+def track(video, params=None):
     frames = list(iter_frames(video.path))
     assert len(frames) == video.num_frames
-    return track_frames(frames, video.keypoints[0], ROLES, groups=[[4, 5, 6, 7]])
+    return track_frames(frames, video.keypoints[0], ROLES, groups=[[4, 5, 6, 7]], params=params)
+
+
+def test_hard_video_tool_points_are_right_or_reported_lost(videos):
+    """Identical checker markers 15 px apart, look-alikes between them, lines through them, motion
+    blur, a 32 px/frame strike and the head hidden for two frames: a tool point reported tracked
+    is within 2 px of the truth."""
+    v = videos["hard"]
+    assert v.max_speed() > 30
+    tool = slice(4, 8)
+    old = track(v, TrackerParams(rigid_check=False))
+    err_old = np.linalg.norm(old.points - v.keypoints, axis=-1)[:, tool][~old.lost[:, tool]]
+    assert err_old.max() > 10  # the video does defeat the tracker without the rigid check
+    r = track(v)
+    err = np.linalg.norm(r.points - v.keypoints, axis=-1)[:, tool]
+    assert err[~r.lost[:, tool]].max() <= 2.0, err[~r.lost[:, tool]].max()
+    assert r.lost[:, tool][v.occluded[:, tool]].all()  # the hidden head is reported
+    assert r.lost[:, tool].sum() <= 12, np.argwhere(r.lost[:, tool])  # and little else is lost
+    err_body = np.linalg.norm(r.points - v.keypoints, axis=-1)[:, :4]
+    assert not r.lost[:, :4].any() and err_body.max() <= 2.0
+
+
+def test_rigid_check_rejects_a_point_on_a_look_alike():
+    """Check and refusal on their own: one tool point moved onto the next marker is refused, the
+    other three verified, and the refused one predicted back within 0.1 px."""
+    from hmamp.motion.rigid import check_rigid, fit_similarity
+
+    kp = keypoint_paths(48)
+    ref, cur = kp[0, 4:], kp[40, 4:].copy()
+    truth = cur[1].copy()
+    cur[1] += (cur[2] - cur[1]) / 2  # handle slid halfway to the mid marker
+    chk = check_rigid(ref, cur, tol=2.0)
+    assert chk.inlier.tolist() == [True, False, True, True]
+    assert np.linalg.norm(chk.predicted[1] - truth) < 0.1
+    cur[[0, 2]] += [[9, 0], [0, -9]]  # no three agree: the fit fails, and says so
+    bad = check_rigid(ref, cur, tol=2.0)
+    assert bad.fit is None and not bad.inlier.any() and "no three" in bad.failed
+    assert abs(fit_similarity(ref, kp[40, 4:]).scale - 1.0) < 1e-9
 
 
 def test_tool_tracking_error_within_2px_on_clean_frames(videos):

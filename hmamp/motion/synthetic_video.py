@@ -122,7 +122,10 @@ class Style:
             raise ValueError(f"markers must be 'bullseye' or 'checker', got {self.markers!r}")
 
 
-HARD = Style(markers="checker", lines=True, extra_markers=True, blur=6)
+# What defeated the tracker before the rigid check: with 36 frames at 30 fps the hammer head moves
+# up to 32 px a frame; a 1/100 s shutter (exposure 0.3 frame) smears it over ~10 px.
+HARD = Style(markers="checker", lines=True, extra_markers=True, blur=6, exposure=0.3)
+HARD_VIDEO = dict(num_frames=36, fps=30.0, style=HARD, occlude=(13, 14))
 
 
 @dataclass

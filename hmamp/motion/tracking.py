@@ -315,7 +315,7 @@ class PointTracker:
         ``found`` and returns its rigid check."""
         ref = self.history[0][g]
         lost_for = self.t - max(self.ref_t[i] for i in g)
-        radius = min(self.p.lost_radius * lost_for, 3 * self.p.lost_radius)
+        radius = min(self.p.lost_radius * lost_for, 2 * self.p.lost_radius)
         best, best_key, best_cand = None, None, None
         for spin in self.p.redetect_spins:
             cand = np.array([found[i][0] if i in found else (np.nan, np.nan) for i in g])
@@ -325,7 +325,7 @@ class PointTracker:
             for k, i in enumerate(g):
                 if i not in found:
                     q, score = self._template(i, gi, turned, ref[k], gray, radius)
-                    if score >= self.p.template_ncc:
+                    if score >= self.p.anchor_ncc:  # as strict as the anchor: nothing else vouches
                         cand[k] = q
             chk = check_rigid(ref, cand, tol, self.last_scale[gi])
             key = (int(chk.inlier.sum()), -float(np.nansum(chk.residual[chk.inlier])))

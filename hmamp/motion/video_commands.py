@@ -1,4 +1,5 @@
-"""``hmamp motion extract``: a video of a person hammering -> a reference clip."""
+"""``hmamp motion extract``: a video of a person hammering -> a reference clip;
+``hmamp motion pick``: click the points for ``extract`` on the first frame."""
 
 from __future__ import annotations
 
@@ -35,6 +36,46 @@ def register(gsub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-crop", action="store_true", help="keep all frames (no cropping by the tool's speed)")
     p.add_argument("--json", metavar="PATH", help="write the extraction report (lost frames, crop, scale) as JSON")
     p.set_defaults(func=run_extract)
+
+    q = gsub.add_parser(
+        "pick", help="click the tool (and body) points on the first frame; prints the extract command",
+        description="Serve a page on 127.0.0.1 (a free port) showing VIDEO's first frame: click the points in "
+                    "the order named, preview the tracking, press Done. The 'hmamp motion extract' command "
+                    "is printed and saved, and the server exits (Ctrl-C also stops it).")
+    q.add_argument("video", metavar="VIDEO", help="video file")
+    q.add_argument("--pose", choices=("points", "mediapipe"), default="points",
+                   help="'points': click hip, shoulder, elbow, wrist too; 'mediapipe': the tool points only (default: points)")
+    q.add_argument("--save", metavar="PATH", help="file for the command (default: <VIDEO stem>_extract.sh)")
+    q.add_argument("--port", type=int, default=0, help="port on 127.0.0.1 (default: a free one)")
+    q.add_argument("--open", action="store_true", help="also open the page in the default browser")
+    q.set_defaults(func=run_pick)
+
+
+def run_pick(args: argparse.Namespace) -> int:
+    try:
+        from hmamp.motion import pick
+    except ImportError as e:
+        if e.name != "cv2":
+            raise
+        raise UserError("picking points needs OpenCV: pip install 'hmamp[video]'", "hmamp motion pick") from None
+    if not 0 <= args.port <= 65535:
+        raise UserError(f"must be 0-65535, got {args.port}", "--port")
+    save = Path(args.save) if args.save else Path(f"{Path(args.video).stem}_extract.sh")
+
+    def ready(url: str) -> None:
+        print(f"pick the points in your browser: {url}  (Ctrl-C to stop)", flush=True)
+        if args.open:
+            import webbrowser
+
+            webbrowser.open(url)
+
+    try:
+        command = pick.serve(args.video, args.pose, save, args.port, ready)
+    except OSError as e:
+        raise UserError(f"cannot listen on 127.0.0.1:{args.port}: {e.strerror}", "--port") from None
+    print(command)
+    print(f"saved to {save}")
+    return 0
 
 
 def run_extract(args: argparse.Namespace) -> int:
