@@ -24,8 +24,11 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
 
 
 def start_pick(*args: str) -> tuple[subprocess.Popen, str]:
+    # a shell's background job inherits SIGINT ignored, and Python then keeps it ignored: undo that,
+    # as a terminal's Ctrl-C would find it
     proc = subprocess.Popen([sys.executable, "-m", "hmamp", "motion", "pick", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     line = proc.stdout.readline()
     assert "http://127.0.0.1:" in line, (line, proc.stderr.read() if proc.poll() is not None else "")
     return proc, re.search(r"http://\S+", line).group(0)
