@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 
+import cv2
 import numpy as np
 import pytest
 
@@ -88,6 +89,45 @@ def test_pick_in_chromium_then_extract(tmp_path, capsys):
     assert argv[:3] == ["hmamp", "motion", "extract"]
     assert main([*argv[1:], "--out", str(clip)]) == 0, capsys.readouterr().err
     assert load_clip(clip).num_frames > 10
+
+
+def test_pick_on_a_portrait_phone_video_shown_scaled(tmp_path):
+    """A 1080x1920 video is shown shrunk to the window: clicks come back in the video's pixels."""
+    from playwright.sync_api import sync_playwright
+
+    from hmamp.motion.video import video_writer
+
+    rng = np.random.default_rng(0)
+    still = cv2.resize(rng.integers(0, 256, (120, 68, 3), dtype=np.uint8), (1080, 1920), interpolation=cv2.INTER_NEAREST)
+    video = tmp_path / "phone.mp4"
+    with video_writer(video, (1080, 1920), 30.0) as send:
+        for _ in range(3):
+            send(still)
+    save = tmp_path / "cmd.sh"
+    proc, url = start_pick(str(video), "--pose", "mediapipe", "--save", str(save))
+    try:
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            page = browser.new_page(viewport={"width": 800, "height": 600})
+            page.goto(url)
+            page.wait_for_function("document.querySelectorAll('#names li').length === 4")
+            box = page.locator("#frame").bounding_box()
+            scale = 1920 / box["height"]
+            assert scale > 3 and abs(box["width"] * scale - 1080) < 2  # shown at 85% of the window height
+            css = [(20, 30), (60, 90), (100, 200), (140, 400)]
+            for x, y in css:
+                page.mouse.click(box["x"] + x, box["y"] + y)
+            page.click("#done")
+            page.wait_for_selector("body[data-done='1']")
+            browser.close()
+        proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    argv = shlex.split(save.read_text())
+    got = np.array([[float(v) for v in p.split(",")] for p in argv[argv.index("--tool-points") + 1].split(";")])
+    np.testing.assert_allclose(got, np.array(css) * scale, atol=scale)  # within one CSS pixel
+    assert argv[argv.index("--pose") + 1] == "mediapipe" and "--body-points" not in argv
 
 
 def test_pick_listens_on_loopback_only_and_stops_on_ctrl_c(tmp_path):
