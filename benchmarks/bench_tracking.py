@@ -7,7 +7,7 @@ For each video: the four tool points (grasp, handle, mid, function) are marked o
 at their true positions and tracked (hmamp.motion.tracking); the error is the distance to the
 rendered ground truth, px, over the point-frames the tracker reports tracked. Also: how many
 point-frames it reports lost, how many hidden ones it reported, how many tracked ones are off by
-more than 5 px (must be 0), and ms per frame. "old" = TrackerParams(rigid_check=False).
+more than 5 px (must be 0), and ms per frame, for each tracker variant in TRACKERS.
 """
 
 from __future__ import annotations
@@ -36,7 +36,15 @@ CASES = {
     "hard, 2x the blur": {**HARD_VIDEO, "style": Style(markers="checker", lines=True, extra_markers=True,
                                                        blur=6, exposure=0.6)},
 }
-TRACKERS = {"old": TrackerParams(rigid_check=False), "new": TrackerParams()}
+# "old": LK alone, as before. The rest add the rigid check, then differ in how a point the check
+# refuses is looked for again: LK from the fit's prediction; also a turned-template search; and
+# "new" (the default) also anchors every point to its first-frame patch.
+TRACKERS = {
+    "old": TrackerParams(rigid_check=False),
+    "+rigid,lk": TrackerParams(anchor=False, recover=("lk",)),
+    "+tmpl": TrackerParams(anchor=False),
+    "new": TrackerParams(),
+}
 
 
 def run_case(folder: Path, name: str, kwargs: dict) -> list[dict]:
@@ -68,11 +76,11 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as d:
         rows = [row for name, kw in CASES.items() for row in run_case(Path(d), name, kw)]
     print(f"tool tracking error over the point-frames reported tracked (goal <= {GOAL_PX:g} px)")
-    print(f"{'case':32s} {'tracker':7s} {'mean px':>8s} {'max px':>8s} {'>5px':>5s} {'lost':>9s} "
+    print(f"{'case':32s} {'tracker':10s} {'mean px':>8s} {'max px':>8s} {'>5px':>5s} {'lost':>9s} "
           f"{'hidden->lost':>12s} {'ms/frame':>9s}")
     for r in rows:
         n = r["tracked_point_frames"] + r["lost_point_frames"]
-        print(f"{r['case']:32s} {r['tracker']:7s} {r['tool_error_mean_px']:8.3f} {r['tool_error_max_px']:8.3f} "
+        print(f"{r['case']:32s} {r['tracker']:10s} {r['tool_error_mean_px']:8.3f} {r['tool_error_max_px']:8.3f} "
               f"{r['tracked_over_5px']:5d} {r['lost_point_frames']:>4d}/{n:<4d} "
               f"{r['hidden_reported_lost']:>5d}/{r['hidden_point_frames']:<6d} {r['track_ms_per_frame']:9.2f}")
     new = [r for r in rows if r["tracker"] == "new"]

@@ -150,3 +150,9 @@ def test_pick_listens_on_loopback_only_and_stops_on_ctrl_c(tmp_path):
             proc.kill()
     assert proc.returncode == 130 and "interrupted" in err
     assert not (tmp_path / "c.sh").exists()
+
+
+def test_pick_bad_video_is_one_line(tmp_path, capsys):
+    assert main(["motion", "pick", str(tmp_path / "none.mp4")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"hmamp: error: video file not found ({tmp_path / 'none.mp4'})"]
