@@ -67,7 +67,7 @@ def preview(info: VideoInfo, pose: str, points: np.ndarray, count: int = PREVIEW
             kp = np.full((8, 2), np.nan)
             kp[4 - n_body:] = pts  # body points (if any) then the tool, in clip.ROLES order
             lost = ~np.isfinite(kp).all(axis=1)
-            ok, png = cv2.imencode(".png", draw_overlay(frame, np.nan_to_num(kp, nan=-100), lost, f"frame {t}"))
+            ok, png = cv2.imencode(".png", draw_overlay(frame, kp, lost, f"frame {t}"))  # lost: not drawn
             lost_names = [n for n, p in zip(names, pts) if not np.isfinite(p).all()]
             out.append({"frame": t, "png": base64.b64encode(png.tobytes()).decode(), "lost": lost_names})
         if t >= show[-1]:
