@@ -70,6 +70,26 @@ def test_hard_video_tool_points_are_right_or_reported_lost(videos):
     assert not r.lost[:, :4].any() and err_body.max() <= 2.0
 
 
+def test_hard_video_clip_keeps_the_tool_angle(videos, tmp_path, capsys):
+    """End to end on the hard video: the tool points lost in the strike are put back where the rigid
+    fit says (not interpolated across a 30 px/frame stroke), so the clip's tool-to-forearm angle
+    stays within 3 degrees of the truth; the CLI says which points the check refused."""
+    v = videos["hard"]
+    out, rep = tmp_path / "hard.json", tmp_path / "rep.json"
+    rc = main(["motion", "extract", str(v.path), "--tool-points", fmt(v.keypoints[0, 4:]), "--pose", "points",
+               "--body-points", fmt(v.keypoints[0, :4]), "--out", str(out), "--json", str(rep)])
+    printed = capsys.readouterr().out
+    assert rc == 0
+    r = json.loads(rep.read_text())
+    assert r["rigid_predicted"] and r["rigid_failed_frames"] == {}
+    assert "refused by the rigid check" in printed
+    a, b = r["crop"]
+    gt = v.keypoints[a:b]
+    f_gt = amp_features(direct_mapping(gt).apply(gt)[:, FEATURE_ROLE_INDEX])
+    f = amp_features(load_clip(out).feature_keypoints())
+    assert np.degrees(np.abs(f[:, 10] - f_gt[:, 10])).max() < 3.0  # wrist angle: tool axis vs forearm
+
+
 def test_rigid_check_rejects_a_point_on_a_look_alike():
     """Check and refusal on their own: one tool point moved onto the next marker is refused, the
     other three verified, and the refused one predicted back within 0.1 px."""
@@ -193,7 +213,8 @@ def test_extract_cli_end_to_end(videos, tmp_path, capsys):
     rep = json.loads(report.read_text())
     assert set(rep["lost_frames"]) == {"mid", "function"}
     assert rep["lost_frames"]["function"] == "30-32" and rep["lost_frames"]["mid"] in ("30-32", "30-33")
-    assert rep["interpolated"] == rep["lost_frames"]
+    # grasp and handle stay verified while the head is hidden: the head goes where the rigid fit says
+    assert rep["rigid_predicted"] == rep["lost_frames"] and rep["interpolated"] == {}
     assert sum(1 for _ in iter_frames(overlay)) == v.num_frames
     if importlib.util.find_spec("hmamp.motion.clip_commands") is not None:
         assert main(["motion", "inspect", str(out)]) == 0

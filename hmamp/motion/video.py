@@ -206,10 +206,16 @@ def extract(video: str | Path, tool_points: np.ndarray, detector: PoseDetector, 
             body[t, seen] = p.image_xy[side, :4][seen]
     kp = np.concatenate([body, np.array(tool_track)], axis=1)
     lost = ~np.isfinite(kp).all(axis=-1)
-    # a tool point lost while >= 3 of the 4 were verified goes where the rigid fit puts it
+    # A tool point lost while others were verified goes where the rigid fit puts it (better than a
+    # straight line across a fast stroke). With 3+ verified the fit is checked; with only 2 it is
+    # not, so those fill no longer a gap than interpolation would (--max-gap).
     pred = np.array(tracker.predicted)
-    verified = (~lost[:, 4:]).sum(axis=1) >= 3
-    use = lost[:, 4:] & verified[:, None] & np.isfinite(pred).all(axis=-1)
+    n_ok = (~lost[:, 4:]).sum(axis=1)
+    use = lost[:, 4:] & (n_ok >= 2)[:, None] & np.isfinite(pred).all(axis=-1)
+    for i in range(len(TOOL_ROLES)):
+        for a, b in lost_runs(lost[:, 4 + i]):
+            if b - a + 1 > max_gap:
+                use[a:b + 1, i] &= n_ok[a:b + 1] >= 3
     gappy = kp.copy()
     gappy[:, 4:][use] = pred[use]
     filled, gaps = fill_gaps(gappy, ROLES, max_gap, where=where)
