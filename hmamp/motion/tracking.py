@@ -13,7 +13,11 @@ LK alone can slide along a line or jump to a look-alike marker and still pass ev
 checks. So each frame the points of a rigid group are then checked against each other
 (:func:`hmamp.motion.rigid.check_rigid`): a point the group's similarity fit does not explain
 within ``rigid_tol`` is *rejected* (lost), and looked for again near where the fit puts it (LK from
-that guess, then a rotated-template search); a frame where the fit itself fails loses the whole
+that guess, then a rotated-template search). LK follows the last frame and so drifts, and a drift
+of the whole tool is itself rigid: so every group point must also match its *first-frame* patch,
+turned as the tool turned (``anchor``); one that does not (heavy motion blur, a look-alike) is
+lost, one found elsewhere is moved there. When LK loses the group, its members are looked for
+where the group's motion so far says it went. A frame where the fit itself fails loses the whole
 group and is reported in :attr:`TrackResult.rigid_failed`. ``TrackerParams(rigid_check=False)``
 is the tracker as it was before the check.
 

@@ -120,6 +120,9 @@ def run_extract(args: argparse.Namespace) -> int:
     print(f"wrote {out}: {r['clip_frames']} frames ({r['clip_duration_s']:.3f} s) from frames "
           f"{r['crop'][0]}-{r['crop'][1] - 1} of {r['frames']}, scale {1000 * r['mapping']['scale_m_per_px']:.3f} mm/px"
           f"{', mirrored' if r['mapping']['mirrored'] else ''}; lost frames: {lost}")
+    if r["rigid_predicted"]:
+        print("lost tool points placed by the rigid fit of the others: "
+              + "; ".join(f"{k} {v}" for k, v in r["rigid_predicted"].items()))
     if r["rigid_rejected"]:
         print("tool points refused by the rigid check (tracked onto something else): "
               + "; ".join(f"{k} {v}" for k, v in r["rigid_rejected"].items()))
