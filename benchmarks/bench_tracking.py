@@ -37,12 +37,14 @@ CASES = {
                                                        blur=6, exposure=0.6)},
 }
 # "old": LK alone, as before. The rest add the rigid check, then differ in how a point the check
-# refuses is looked for again: LK from the fit's prediction; also a turned-template search; and
-# "new" (the default) also anchors every point to its first-frame patch.
+# refuses is looked for again: LK from the fit's prediction ("+rigid,lk"); also a turned-template
+# search ("+tmpl"); also every point anchored to its turned first-frame patch ("+anchor"); and
+# "new" (the default), the anchor also trying the patch motion-blurred.
 TRACKERS = {
     "old": TrackerParams(rigid_check=False),
     "+rigid,lk": TrackerParams(anchor=False, recover=("lk",)),
     "+tmpl": TrackerParams(anchor=False),
+    "+anchor": TrackerParams(smears=()),
     "new": TrackerParams(),
 }
 

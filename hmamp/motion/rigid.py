@@ -113,13 +113,26 @@ def check_rigid(ref: np.ndarray, cur: np.ndarray, tol: float, last_scale: float 
     return RigidCheck(inlier, res, pred, fit)
 
 
+def smear_kernel(v: np.ndarray) -> np.ndarray:
+    """Motion-blur kernel: a normalised anti-aliased line along ``v`` (px), centred."""
+    n = 2 * int(np.ceil(np.linalg.norm(v) / 2)) + 3
+    k = np.zeros((n * 8, n * 8), np.uint8)  # drawn 8x larger, then shrunk: sub-pixel ends
+    c = (n * 8 - 1) / 2
+    a, b = np.array([c, c]) - 4 * v, np.array([c, c]) + 4 * v
+    cv2.line(k, tuple(np.round(a * 16).astype(int)), tuple(np.round(b * 16).astype(int)), 255, 8, cv2.LINE_AA, 4)
+    k = cv2.resize(k.astype(np.float32), (n, n), interpolation=cv2.INTER_AREA)
+    return k / k.sum()
+
+
 def template_search(ref_gray: np.ndarray, ref_pt: np.ndarray, gray: np.ndarray, guess: np.ndarray,
-                    turn: complex, window: int, radius: int) -> tuple[np.ndarray, float]:
+                    turn: complex, window: int, radius: int,
+                    smears: tuple[np.ndarray, ...] = ()) -> tuple[np.ndarray, float]:
     """Find the patch around ``ref_pt`` in ``ref_gray`` again in ``gray`` near ``guess``.
 
     The patch (``window`` px square) is first rotated and scaled by ``turn`` (the group's
-    similarity from then to now); the search covers ``guess`` +- ``radius`` px. Returns the best
-    match, sub-pixel (parabola through the peak's neighbours), and its normalised correlation.
+    similarity from then to now); the search covers ``guess`` +- ``radius`` px. ``smears``: motion
+    blurs (px vectors, the smear during the exposure) to try on the patch besides none. Returns the
+    best match, sub-pixel (parabola through the peak's neighbours), and its normalised correlation.
     """
     half = window // 2
     side = 2 * window + 1
@@ -128,11 +141,20 @@ def template_search(ref_gray: np.ndarray, ref_pt: np.ndarray, gray: np.ndarray, 
     m = np.array([[turn.real, -turn.imag, 0.0], [turn.imag, turn.real, 0.0]])
     m[:, 2] = [c, c] - m[:, :2] @ [c, c]
     turned = cv2.warpAffine(big, m, (side, side), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    tmpl = turned[window - half: window + half + 1, window - half: window + half + 1]
     size = 2 * (radius + half) + 1
-    area = cv2.getRectSubPix(gray, (size, size), (float(guess[0]), float(guess[1])))
-    score = cv2.matchTemplate(area, tmpl, cv2.TM_CCOEFF_NORMED)
-    _, best, _, (x, y) = cv2.minMaxLoc(score)
+    area = cv2.getRectSubPix(gray, (size, size), (float(guess[0]), float(guess[1]))).astype(np.float32)
+    best, x, y, score = -2.0, 0, 0, None
+    for v in (None, *smears):
+        patch = turned.astype(np.float32)
+        if v is not None and np.linalg.norm(v) >= 1.0:
+            patch = cv2.filter2D(patch, -1, smear_kernel(np.asarray(v, float)), borderType=cv2.BORDER_REPLICATE)
+        elif v is not None:
+            continue
+        tmpl = patch[window - half: window + half + 1, window - half: window + half + 1]
+        sc = cv2.matchTemplate(area, tmpl, cv2.TM_CCOEFF_NORMED)
+        _, b, _, (xb, yb) = cv2.minMaxLoc(sc)
+        if b > best:
+            best, x, y, score = b, xb, yb, sc
 
     def vertex(l: float, m0: float, r: float) -> float:
         den = l - 2 * m0 + r

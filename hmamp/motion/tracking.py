@@ -59,7 +59,8 @@ class TrackerParams:
     anchor: bool = True  # refine group points by the first frame's patch (stops LK's drift)
     anchor_radius: int = 3  # px
     anchor_ncc: float = 0.8  # smallest correlation with the first-frame patch for a group point to count
-    anchor_keep: float = 1.0  # px, LK's point is kept where the first-frame patch's match is this close
+    anchor_keep: float = 0.5  # px, LK's point is kept where the first-frame patch's match is this close
+    smears: tuple[float, ...] = (0.3, 0.6)  # motion blurs tried on the patch: fractions of a frame's move
 
 
 def to_gray(frame: np.ndarray) -> np.ndarray:
@@ -83,20 +84,6 @@ def ncc(gray_a: np.ndarray, pa: np.ndarray, gray_b: np.ndarray, pb: np.ndarray, 
     b -= b.mean()
     den = np.sqrt((a * a).sum() * (b * b).sum())
     return float((a * b).sum() / den) if den > 1e-9 else 0.0
-
-
-def similarity_predict(src: np.ndarray, dst: np.ndarray, query: np.ndarray) -> np.ndarray:
-    """Least-squares 2-D similarity (rotation, scale, shift) ``src -> dst`` applied to ``query``.
-
-    ``src, dst (K, 2)``, K >= 2 (K = 1 gives a pure shift).
-    """
-    zs = src[:, 0] + 1j * src[:, 1]
-    zd = dst[:, 0] + 1j * dst[:, 1]
-    ms, md = zs.mean(), zd.mean()
-    den = np.sum(np.abs(zs - ms) ** 2)
-    a = np.sum((zd - md) * np.conj(zs - ms)) / den if len(zs) > 1 and den > 1e-9 else 1.0
-    zq = a * (query[0] + 1j * query[1] - ms) + md
-    return np.array([zq.real, zq.imag])
 
 
 class PointTracker:
@@ -196,7 +183,7 @@ class PointTracker:
             return None
         src = np.array([self.history[t0][j] for j in mates])
         dst = np.array([found[j][0] for j in mates])
-        return similarity_predict(src, dst, self.ref_pts[i])
+        return fit_similarity(src, dst).apply(self.ref_pts[i][None])[0]
 
     def update(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Track into the next frame; returns ``(positions (N, 2) px, NaN where lost; fb error (N,) px)``."""
@@ -267,7 +254,7 @@ class PointTracker:
             for k, i in enumerate(g):
                 if i in found:
                     q, score = template_search(self.first_gray, ref[k], gray, found[i][0], chk.fit.a,
-                                               self.p.window, self.p.anchor_radius)
+                                               self.p.window, self.p.anchor_radius, self._smears(i, chk.predicted[k]))
                     if score < self.p.anchor_ncc:  # blurred beyond recognition, or not the marker
                         del found[i]
                         rejected[i] = True
@@ -346,9 +333,15 @@ class PointTracker:
         """Search for point ``i`` around ``fit``'s prediction with its first-frame patch turned by
         ``fit`` (drift-free, unlike the last good patch); (found px, score; -1 outside the frame)."""
         guess = fit.apply(ref_pt[None])[0]
-        q, score = template_search(self.first_gray, self.history[0][i], gray, guess, fit.a, self.p.window, radius)
+        q, score = template_search(self.first_gray, self.history[0][i], gray, guess, fit.a, self.p.window, radius,
+                                   self._smears(i, guess))
         w, h = self.size
         return q, score if 0 <= q[0] <= w - 1 and 0 <= q[1] <= h - 1 else -1.0
+
+    def _smears(self, i: int, now: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Motion blurs to try on point ``i``'s patch: fractions of its move since the last frame."""
+        step = now - self.predicted[-1][i]
+        return tuple(e * step for e in self.p.smears) if np.isfinite(step).all() else ()
 
     def _extrapolate(self, gi: int) -> Similarity | None:
         """The group's fit now, continued at constant velocity from its last two good fits."""
