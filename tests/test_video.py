@@ -65,7 +65,7 @@ def test_hard_video_tool_points_are_right_or_reported_lost(videos):
     err = np.linalg.norm(r.points - v.keypoints, axis=-1)[:, tool]
     assert err[~r.lost[:, tool]].max() <= 2.0, err[~r.lost[:, tool]].max()
     assert r.lost[:, tool][v.occluded[:, tool]].all()  # the hidden head is reported
-    assert r.lost[:, tool].sum() <= 12, np.argwhere(r.lost[:, tool])  # and little else is lost
+    assert r.lost[:, tool].sum() <= 8, np.argwhere(r.lost[:, tool])  # and little else is lost
     err_body = np.linalg.norm(r.points - v.keypoints, axis=-1)[:, :4]
     assert not r.lost[:, :4].any() and err_body.max() <= 2.0
 
