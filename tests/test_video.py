@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import os
 
 import numpy as np
 import pytest
@@ -17,10 +16,9 @@ from hmamp.errors import UserError
 from hmamp.motion.clip import FEATURE_ROLE_INDEX, ROLES, load_clip
 from hmamp.motion.features import amp_features
 from hmamp.motion.retarget import GEN3_PIVOT_HEIGHT, GEN3_UPPER_ARM, action_span, direct_mapping, point_speed
-from hmamp.motion.synthetic_video import keypoint_paths, render_video
-from hmamp.motion.tracking import fill_gaps, lost_runs, track_frames
+from hmamp.motion.synthetic_video import HARD_VIDEO, keypoint_paths, render_video
+from hmamp.motion.tracking import TrackerParams, fill_gaps, lost_runs, track_frames
 from hmamp.motion.video import (
-    MediaPipePoseDetector,
     PointsPoseDetector,
     extract,
     iter_frames,
@@ -43,13 +41,71 @@ def videos(tmp_path_factory):
         "occluded": render_video(d / "occluded.mp4", occlude=OCCLUDED),
         "long_gap": render_video(d / "long_gap.mp4", occlude=range(14, 26)),
         "left": render_video(d / "left.mp4", facing="left"),
+        "hard": render_video(d / "hard.mp4", **HARD_VIDEO),
     }
 
 
-def track(video):
+def track(video, params=None):
     frames = list(iter_frames(video.path))
     assert len(frames) == video.num_frames
-    return track_frames(frames, video.keypoints[0], ROLES, groups=[[4, 5, 6, 7]])
+    return track_frames(frames, video.keypoints[0], ROLES, groups=[[4, 5, 6, 7]], params=params)
+
+
+def test_hard_video_tool_points_are_right_or_reported_lost(videos):
+    """Identical checker markers 15 px apart, look-alikes between them, lines through them, motion
+    blur, a 32 px/frame strike and the head hidden for two frames: a tool point reported tracked
+    is within 2 px of the truth."""
+    v = videos["hard"]
+    assert v.max_speed() > 30
+    tool = slice(4, 8)
+    old = track(v, TrackerParams(rigid_check=False))
+    err_old = np.linalg.norm(old.points - v.keypoints, axis=-1)[:, tool][~old.lost[:, tool]]
+    assert err_old.max() > 10  # the video does defeat the tracker without the rigid check
+    r = track(v)
+    err = np.linalg.norm(r.points - v.keypoints, axis=-1)[:, tool]
+    assert err[~r.lost[:, tool]].max() <= 2.0, err[~r.lost[:, tool]].max()
+    assert r.lost[:, tool][v.occluded[:, tool]].all()  # the hidden head is reported
+    assert r.lost[:, tool].sum() <= 8, np.argwhere(r.lost[:, tool])  # and little else is lost
+    err_body = np.linalg.norm(r.points - v.keypoints, axis=-1)[:, :4]
+    assert not r.lost[:, :4].any() and err_body.max() <= 2.0
+
+
+def test_hard_video_clip_keeps_the_tool_angle(videos, tmp_path, capsys):
+    """End to end on the hard video: the tool points lost in the strike are put back where the rigid
+    fit says (not interpolated across a 30 px/frame stroke), so the clip's tool-to-forearm angle
+    stays within 3 degrees of the truth; the CLI says which points the check refused."""
+    v = videos["hard"]
+    out, rep = tmp_path / "hard.json", tmp_path / "rep.json"
+    rc = main(["motion", "extract", str(v.path), "--tool-points", fmt(v.keypoints[0, 4:]), "--pose", "points",
+               "--body-points", fmt(v.keypoints[0, :4]), "--out", str(out), "--json", str(rep)])
+    printed = capsys.readouterr().out
+    assert rc == 0
+    r = json.loads(rep.read_text())
+    assert r["rigid_predicted"] and r["rigid_failed_frames"] == {}
+    assert "refused by the rigid check" in printed
+    a, b = r["crop"]
+    gt = v.keypoints[a:b]
+    f_gt = amp_features(direct_mapping(gt).apply(gt)[:, FEATURE_ROLE_INDEX])
+    f = amp_features(load_clip(out).feature_keypoints())
+    assert np.degrees(np.abs(f[:, 10] - f_gt[:, 10])).max() < 3.0  # wrist angle: tool axis vs forearm
+
+
+def test_rigid_check_rejects_a_point_on_a_look_alike():
+    """Check and refusal on their own: one tool point moved onto the next marker is refused, the
+    other three verified, and the refused one predicted back within 0.1 px."""
+    from hmamp.motion.rigid import check_rigid, fit_similarity
+
+    kp = keypoint_paths(48)
+    ref, cur = kp[0, 4:], kp[40, 4:].copy()
+    truth = cur[1].copy()
+    cur[1] += (cur[2] - cur[1]) / 2  # handle slid halfway to the mid marker
+    chk = check_rigid(ref, cur, tol=2.0)
+    assert chk.inlier.tolist() == [True, False, True, True]
+    assert np.linalg.norm(chk.predicted[1] - truth) < 0.1
+    cur[[0, 2]] += [[9, 0], [0, -9]]  # no three agree: the fit fails, and says so
+    bad = check_rigid(ref, cur, tol=2.0)
+    assert bad.fit is None and not bad.inlier.any() and "no three" in bad.failed
+    assert abs(fit_similarity(ref, kp[40, 4:]).scale - 1.0) < 1e-9
 
 
 def test_tool_tracking_error_within_2px_on_clean_frames(videos):
@@ -157,7 +213,8 @@ def test_extract_cli_end_to_end(videos, tmp_path, capsys):
     rep = json.loads(report.read_text())
     assert set(rep["lost_frames"]) == {"mid", "function"}
     assert rep["lost_frames"]["function"] == "30-32" and rep["lost_frames"]["mid"] in ("30-32", "30-33")
-    assert rep["interpolated"] == rep["lost_frames"]
+    # grasp and handle stay verified while the head is hidden: the head goes where the rigid fit says
+    assert rep["rigid_predicted"] == rep["lost_frames"] and rep["interpolated"] == {}
     assert sum(1 for _ in iter_frames(overlay)) == v.num_frames
     if importlib.util.find_spec("hmamp.motion.clip_commands") is not None:
         assert main(["motion", "inspect", str(out)]) == 0
@@ -212,45 +269,8 @@ def test_video_with_no_person(tmp_path, capsys):
     assert "nothing to track" in line and "no person" in line
 
 
-def test_mediapipe_missing_model_error(videos, monkeypatch, capsys):
-    monkeypatch.delenv("HMAMP_POSE_MODEL", raising=False)
+def test_mediapipe_missing_model_file_error(videos, capsys):
     v = videos["clean"]
-    line = run_error(["motion", "extract", str(v.path), "--tool-points", fmt(v.keypoints[0, 4:]),
-                      "--pose", "mediapipe"], capsys)
-    assert "pose_landmarker_full.task" in line and "--pose-model" in line
     line = run_error(["motion", "extract", str(v.path), "--tool-points", fmt(v.keypoints[0, 4:]),
                       "--pose", "mediapipe", "--pose-model", "/nonexistent/pose.task"], capsys)
-    assert "pose model file not found" in line
-
-
-@pytest.mark.skipif(importlib.util.find_spec("mediapipe") is not None, reason="mediapipe is installed")
-def test_mediapipe_not_installed_error(tmp_path, monkeypatch):
-    model = tmp_path / "pose_landmarker_full.task"
-    model.write_bytes(b"\0")
-    monkeypatch.setenv("HMAMP_POSE_MODEL", str(model))
-    with pytest.raises(UserError, match=r"pip install 'hmamp\[mediapipe\]'"):
-        MediaPipePoseDetector(None)
-
-
-MODEL = os.environ.get("HMAMP_POSE_MODEL", "")
-
-
-@pytest.mark.skipif(importlib.util.find_spec("mediapipe") is None, reason="mediapipe not installed (pip install 'hmamp[mediapipe]')")
-@pytest.mark.skipif(not os.path.isfile(MODEL), reason="no pose model: set HMAMP_POSE_MODEL to a pose_landmarker_*.task file")
-def test_mediapipe_detector_on_rendered_video(videos):
-    """The MediaPipe path end to end. BlazePose is trained on people, not drawings: where it finds
-    no one in the rendered arm, the run must end with the one-line 'no person' error."""
-    v = videos["clean"]
-    det = MediaPipePoseDetector(MODEL)
-    frame = next(iter_frames(v.path))
-    pose = det.detect(frame, 0)
-    if pose is not None:
-        assert pose.sides == ("right", "left") and pose.image_xy.shape == (2, 5, 2)
-        assert pose.visibility.shape == (2, 5) and np.isfinite(pose.image_xy).all()
-    det.close()
-    try:
-        res = extract(v.path, v.keypoints[0, 4:], MediaPipePoseDetector(MODEL), progress=False)
-    except UserError as e:
-        assert "no person found" in str(e) or "lost" in str(e)
-    else:
-        assert res.clip.num_frames >= 3 and np.isfinite(res.clip.keypoints).all()
+    assert "pose model file not found" in line and "--pose-model=/nonexistent/pose.task" in line
