@@ -351,3 +351,17 @@ def test_loading_a_policy_leaves_the_global_random_stream_alone(tmp_path):
     torch.manual_seed(123)
     load_policy(tmp_path / "policy.pt", obs_layout=runner.env.obs_layout)
     torch.testing.assert_close(torch.rand(3), want)
+
+
+def test_init_from_starts_the_networks_from_another_runs_checkpoint(tmp_path):
+    out = tmp_path / "task"
+    assert train(["--iterations", "1", "--style-weight", "0", "--out", str(out)]) == 0
+    state = load_checkpoint(out / "checkpoint.pt")
+    runner = make_runner(dataclasses.replace(tiny_config(0.4), init_from=str(out / "checkpoint.pt")), progress=False)
+    saved = state["ppo"]["actor_state_dict"]
+    assert all(torch.equal(v, saved[k]) for k, v in runner.alg.actor.state_dict().items())
+    assert runner.style is not None and runner.iteration == 0  # a new run: its own discriminator and counters
+    fresh = make_runner(tiny_config(0.4), progress=False)
+    assert not all(torch.equal(v, saved[k]) for k, v in fresh.alg.actor.state_dict().items())
+    with pytest.raises(UserError, match="checkpoint"):
+        make_runner(dataclasses.replace(tiny_config(0.4), init_from=str(tmp_path / "none.pt")), progress=False)

@@ -34,6 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--num-envs", type=int, metavar="N", help="parallel environments")
     p.add_argument("--iterations", type=int, metavar="K", help="training iterations (with --resume: the new total)")
     p.add_argument("--seed", type=int, metavar="S", help="random seed")
+    p.add_argument("--init-from", metavar="CKPT", help="start the actor and critic from this training checkpoint "
+                                                       "(e.g. a task-only run's, before the style reward is added)")
     p.add_argument("--out", default="runs/train", metavar="DIR", help="run folder (default: runs/train)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -51,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
         changed = [flag for flag, value in (("--preset", args.preset), ("--motions", args.motions),
                                             ("--method", args.method),
                                             ("--style-weight", args.style_weight), ("--num-envs", args.num_envs),
+                                            ("--init-from", args.init_from),
                                             ("--seed", args.seed), ("--set", args.set or None)) if value is not None]
         if changed:
             raise UserError(f"{changed[0]} cannot change a run being resumed (only --iterations can)", "--resume")
@@ -74,6 +77,8 @@ def run(args: argparse.Namespace) -> int:
             cfg.num_iterations = args.iterations
         if args.seed is not None:
             cfg.seed = args.seed
+        if args.init_from is not None:
+            cfg.init_from = str(args.init_from)
         runner = start_run(cfg, args.out, progress=not args.no_progress)
     last = runner.learn()
     success = last.get("episode/success")

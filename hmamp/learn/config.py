@@ -187,6 +187,9 @@ class TrainConfig:
             gamma^k (L the step limit), inside the env's strike time budget undiscounted like
             the force term: a held wind-up then earns nothing.
         reward_dt_scale: multiply the mixed reward by the control period (legged_gym; ``paper``).
+        init_from: a training checkpoint whose actor and critic (with their observation
+            normalisers and the action std) start this run ("" = random weights); its optimizer,
+            discriminator and counters are not taken. A curriculum: the task first, then the style.
         device: torch device of the networks: "cpu", "cuda", "cuda:N", "auto".
         torch_threads: torch CPU threads (0 = all cores, at most 8).
     """
@@ -204,6 +207,7 @@ class TrainConfig:
     style_weight: float = 0.4
     style_payout: str = "step"
     reward_dt_scale: bool = False
+    init_from: str = ""
     device: str = "cpu"
     torch_threads: int = 0
 

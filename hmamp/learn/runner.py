@@ -60,6 +60,8 @@ class AMPRunner:
         self.reward_scale = float(cfg.env.control_dt) if cfg.reward_dt_scale else 1.0
         self.obs = self._obs(env.reset())
         self.alg = HammerPPO(cfg.ppo, self.obs, env.action_dim, self.num_envs, cfg.num_steps_per_env, device)
+        if cfg.init_from:
+            self._init_from(cfg.init_from)
         self.style = StyleReward(cfg, clips, self.num_envs, device) if cfg.style_weight > 0 else None
         if self.style is not None:
             self.style.reset(np.ones(self.num_envs, bool), env.keypoints(), env.targets())
@@ -72,6 +74,14 @@ class AMPRunner:
         self._anchor: cloning.BCAnchor | None = None
         self._logger: RunLogger | None = None
         self._torch_threads = torch.get_num_threads()
+
+    def _init_from(self, path: str) -> None:
+        """Start the actor and critic from the checkpoint at ``path`` (same observation layout)."""
+        state = load_checkpoint(path, self.obs_layout)
+        try:
+            self.alg.load(state["ppo"], {"actor": True, "critic": True}, strict=True)
+        except (KeyError, RuntimeError) as e:
+            raise UserError(f"its networks do not fit this config: {str(e).splitlines()[0][:160]}", path) from None
 
     def _obs(self, obs: np.ndarray) -> TensorDict:
         t = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
