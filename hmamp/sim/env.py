@@ -292,7 +292,8 @@ class HammerEnv:
         terminated = blows_done | failure
         truncated = (timeout | diverged) & ~terminated
         done = terminated | truncated
-        success = done & (self.blows.count > 0) & ~failure & ~diverged
+        # a knock before anything failed: a contact in the blow's trailing step does not undo it
+        success = done & (self.blows.count > 0) & ~diverged
 
         dist = np.linalg.norm(head - nail, axis=1)
         budget = self.knock_budget(self._step - 1)
