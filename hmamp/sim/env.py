@@ -49,6 +49,7 @@ import numpy as np
 from hmamp.errors import UserError
 from hmamp.sim import gen3
 from hmamp.sim.backend import MujocoBackend, PhysicsBackend
+from hmamp.sim.observation import OBS_LAYOUT, build_observation, obs_layout  # noqa: F401 (OBS_LAYOUT re-exported)
 from hmamp.sim.scene import BLOCK_HALF, KEYPOINT_SITES, NAIL_PROTRUSION, TABLE_Z, load_model
 from hmamp.sim.task_space import HeadJacobian, joint_velocities
 
@@ -57,21 +58,6 @@ NAIL_HEAD_Z = TABLE_Z + 2 * BLOCK_HALF[2] + NAIL_PROTRUSION  # nail head height 
 REFERENCE_SPEED_FRACTION = 0.95  # the reference keeps 5 % below the limit: tracking overshoot room
 FAILURE_CONTACTS = ("self", "table", "block")  # the arm on its base; arm or hammer on the table; on the nail block
 KEYPOINT_ROLES = ("pivot", "elbow", "wrist", "grasp", "handle", "mid", "head")
-OBS_LAYOUT = (
-    ("head_pos", 3),
-    ("nail_pos", 3),
-    ("head_to_nail", 3),
-    ("joint_pos", 7),  # relative to the default pose
-    ("joint_vel", 7),
-    ("ee_rot6d", 6),  # first two columns of the gripper rotation matrix
-    ("prev_action", 7),
-    ("time", 1),  # step / episode_steps
-)
-
-
-def obs_layout(action_dim: int = 7) -> tuple[tuple[str, int], ...]:
-    """The observation layout for actions of ``action_dim`` (7 joint targets, 6 in cartesian mode)."""
-    return tuple((name, action_dim if name == "prev_action" else size) for name, size in OBS_LAYOUT)
 
 
 @dataclass
@@ -482,12 +468,8 @@ class HammerEnv:
             head += self.rng.uniform(-cfg.noise_pos, cfg.noise_pos, (n, 3))
             nail += self.rng.uniform(-cfg.noise_pos, cfg.noise_pos, (n, 3))
             q = q + self.rng.uniform(-cfg.noise_joint, cfg.noise_joint, (n, 7))
-        obs = np.concatenate(
-            [head, nail, nail - head, q, be.qvel[:, :7], s[:, self._s_eex], s[:, self._s_eey],
-             self._prev_action, (self._step / cfg.episode_steps)[:, None]],
-            axis=1,
-        )
-        return obs.astype(np.float32)
+        return build_observation(head, nail, q, be.qvel[:, :7], s[:, self._s_eex], s[:, self._s_eey],
+                                 self._prev_action, self._step / cfg.episode_steps)
 
     def close(self) -> None:
         close = getattr(self.backend, "close", None)
