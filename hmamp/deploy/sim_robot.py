@@ -1,0 +1,272 @@
+"""The sim robot: the MuJoCo hammering scene in its own process, in real time, behind sockets.
+
+``python -m hmamp.deploy.sim_robot`` binds TCP and UDP ports on 127.0.0.1, prints them as one
+JSON line, then steps the physics against the wall clock in chunks of ``CHUNK`` substeps (4 ms)
+and streams the state after each chunk (250 Hz). A command ``(q, v)`` is applied
+``latency`` control periods after it arrives and drives the same servo as
+:class:`hmamp.sim.env.HammerEnv` (PD with velocity feedforward, gravity compensation, torque
+clamps, speed governor) to reach ``q`` at ``v`` one control period later, then hold.
+
+Each ``reset`` draws a perturbation from its seed: link, gripper and hammer masses x U(0.9, 1.1)
+(gravity compensated for the nominal masses only), hammer/nail friction U(0.5, 1.25), PD gains
+x U(0.9, 1.1), command latency of 1-3 control periods, Gaussian encoder noise. Limit
+violations are counted here, at the robot, at every physics substep.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import select
+import socket
+import sys
+import time
+
+import mujoco
+import numpy as np
+
+from hmamp.deploy import wire
+from hmamp.sim import gen3
+from hmamp.sim.env import FAILURE_CONTACTS
+from hmamp.sim.scene import TABLE_Z, load_model
+
+CHUNK = 2  # physics substeps per state message (2 x 2 ms)
+NOISE_Q = 0.002  # rad, encoder noise (std)
+NOISE_QD = 0.01  # rad/s
+
+
+class SimArm:
+    """The physics and the robot-side bookkeeping of one episode (no sockets)."""
+
+    def __init__(self, control_dt: float = 0.02) -> None:
+        self.model = load_model()
+        self.nominal = {k: getattr(self.model, k).copy() for k in ("body_mass", "body_inertia", "body_gravcomp",
+                                                                   "geom_friction", "actuator_gainprm", "actuator_biasprm")}
+        self.data = mujoco.MjData(self.model)
+        self.dt_phys = float(self.model.opt.timestep)
+        self.control_dt = control_dt
+        self.nsub = int(round(control_dt / self.dt_phys))
+        m = self.model
+        self.robot_bodies = np.arange(m.body("base_link").id, m.body("hammer").id + 1)
+        self.fric_geoms = np.array([m.geom("hammer_head").id, m.geom("nail").id])
+        adr = lambda n: slice(int(m.sensor(n).adr[0]), int(m.sensor(n).adr[0] + m.sensor(n).dim[0]))  # noqa: E731
+        self.s_head, self.s_force, self.s_depth = adr("head"), adr("head_nail"), adr("nail_depth")
+        self.s_fail = [adr(n).start for n in ("self_contact", "world_contact", "block_contact")]
+        self.s_tau = slice(adr("tau_joint_1").start, adr("tau_joint_7").stop)
+        self.q_lo = np.array([j.limit[0] if j.limit else -np.inf for j in gen3.JOINTS])
+        self.q_hi = np.array([j.limit[1] if j.limit else np.inf for j in gen3.JOINTS])
+        self.kp = gen3.TRACKING_KP.copy()
+        self.kd = gen3.TRACKING_KD.copy()
+        self.rng = np.random.default_rng(0)
+        self.reset((0.6, 0.0), seed=0, perturb=False)
+
+    def reset(self, nail_xy, seed: int, perturb: bool = True) -> dict:
+        m, d = self.model, self.data
+        self.rng = rng = np.random.default_rng([seed, 0x53494D])
+        for k, v in self.nominal.items():
+            getattr(m, k)[:] = v
+        mass = rng.uniform(0.9, 1.1, len(self.robot_bodies)) if perturb else np.ones(len(self.robot_bodies))
+        m.body_mass[self.robot_bodies] *= mass
+        m.body_inertia[self.robot_bodies] *= mass[:, None]
+        m.body_gravcomp[self.robot_bodies] = 1.0 / mass  # the controller knows the nominal masses only
+        fric = rng.uniform(0.5, 1.25, 2) if perturb else np.ones(2)
+        m.geom_friction[self.fric_geoms, 0] = fric
+        gain = rng.uniform(0.9, 1.1, 7) if perturb else np.ones(7)
+        self.kp_i, self.kd_i = self.kp * gain, self.kd * gain
+        m.actuator_gainprm[:7, 0] = self.kp_i
+        m.actuator_biasprm[:7, 1] = -self.kp_i
+        m.actuator_biasprm[:7, 2] = -self.kd_i
+        self.latency_steps = int(rng.integers(1, 4)) if perturb else 1
+        self.noise = (NOISE_Q, NOISE_QD) if perturb else (0.0, 0.0)
+        mujoco.mj_resetData(m, d)
+        d.qpos[:7] = gen3.HOME_QPOS
+        d.act[:7] = gen3.HOME_QPOS
+        d.mocap_pos[0] = [nail_xy[0], nail_xy[1], TABLE_Z]
+        d.ctrl[7:] = 1.0  # speed governor on, as in training
+        mujoco.mj_forward(m, d)
+        self.hold_q = gen3.HOME_QPOS.copy()
+        self.segment_left = 0
+        self.queue: list[tuple[float, np.ndarray, np.ndarray]] = []
+        self.violations = {"position": 0, "velocity": 0, "torque": 0, **{f"contact_{c}": 0 for c in FAILURE_CONTACTS}}
+        self.impact_violations = {"position": 0, "velocity": 0, "torque": 0}  # after the head first touched the nail
+        self.touched = False
+        self.worst = {"velocity_ratio": 0.0, "torque_ratio": 0.0, "velocity_ratio_impact": 0.0, "torque_ratio_impact": 0.0}
+        self.signals: dict[str, list] = {}
+        self._period: list[np.ndarray] = []
+        self.knocked = False
+        self.knock_time = None
+        self.t = 0.0
+        self.head0 = d.sensordata[self.s_head].copy()
+        self.nail = d.site_xpos[m.site("nail_head").id].copy()
+        return {"mass_scale": mass.round(4).tolist(), "friction": fric.round(4).tolist(), "gain_scale": gain.round(4).tolist(),
+                "latency_periods": self.latency_steps, "encoder_noise_rad": self.noise[0], "encoder_noise_rad_s": self.noise[1]}
+
+    def command(self, now: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Queue a command received at ``now``; it applies ``latency_steps`` control periods later."""
+        if np.isfinite(q).all() and np.isfinite(v).all():
+            self.queue.append((now + self.latency_steps * self.control_dt, q, v))
+
+    def hold(self) -> None:
+        """Stop request: drop queued commands, hold the current set point."""
+        self.queue.clear()
+        self.segment_left = 0
+        self.data.ctrl[:7] = 0.0
+        self.data.act[:7] = np.clip(self.data.qpos[:7], self.q_lo, self.q_hi)
+
+    def _apply(self, q: np.ndarray, v: np.ndarray) -> None:
+        d = self.data
+        lead = (self.kd_i / self.kp_i) * v  # velocity feedforward through the set point, as HammerEnv
+        d.act[:7] = np.clip(q - v * self.control_dt + lead, self.q_lo, self.q_hi)
+        d.ctrl[:7] = v
+        self.hold_q = q
+        self.segment_left = self.nsub
+
+    def chunk(self, now: float) -> float:
+        """Apply the due command, step CHUNK substeps; returns the peak head-nail force (N)."""
+        d, m = self.data, self.model
+        due = [c for c in self.queue if c[0] <= now]
+        if due:
+            self.queue = [c for c in self.queue if c[0] > now]
+            _, q, v = due[-1]
+            self._apply(q, v)
+        peak = 0.0
+        for _ in range(CHUNK):
+            if self.segment_left == 0 and d.ctrl[:7].any():
+                d.ctrl[:7] = 0.0
+                d.act[:7] = np.clip(self.hold_q, self.q_lo, self.q_hi)
+            mujoco.mj_step(m, d)
+            self.t += self.dt_phys
+            self.segment_left = max(0, self.segment_left - 1)
+            peak = max(peak, self._account())
+        return peak
+
+    def _account(self) -> float:
+        d, s = self.data, self.data.sensordata
+        q, qd = d.qpos[:7], d.qvel[:7]
+        tau = s[self.s_tau]
+        force = s[self.s_force][1:]
+        f = float(np.linalg.norm(force))
+        vr = float((np.abs(qd) / gen3.VELOCITY_LIMIT).max())
+        tr = float((np.abs(tau) / gen3.TORQUE_LIMIT).max())
+        self.touched |= f > 1.0
+        w = "_impact" if self.touched else ""
+        self.worst["velocity_ratio" + w] = max(self.worst["velocity_ratio" + w], vr)
+        self.worst["torque_ratio" + w] = max(self.worst["torque_ratio" + w], tr)
+        # a blow's reaction whips the joints: what follows the first touch is counted apart
+        v = self.impact_violations if self.touched else self.violations
+        v["position"] += int(np.any(q < self.q_lo) or np.any(q > self.q_hi))
+        v["velocity"] += int(vr > 1.0)
+        v["torque"] += int(tr > 1.0 + 1e-9)
+        for c, i in zip(FAILURE_CONTACTS, self.s_fail):
+            self.violations[f"contact_{c}"] += int(s[i] > 0)
+        if f >= 20.0 and not self.knocked:
+            self.knocked, self.knock_time = True, self.t
+        self._period.append(np.concatenate([force, [f], tau, qd, s[self.s_head], [s[self.s_depth.start]]]))
+        if len(self._period) == self.nsub:  # one control period: the signals HammerEnv.step gives
+            p = np.array(self._period)
+            self._period = []
+            sig = {"impulse": p[:, 0:3].sum(0) * self.dt_phys, "peak_force": p[:, 3].max(), "force_trace": p[:, 3],
+                   "energy": np.abs(p[:, 4:11] * p[:, 11:18]).sum() * self.dt_phys, "torque": p[:, 4:11].mean(0),
+                   "qvel": p[-1, 11:18], "peak_qvel": np.abs(p[:, 11:18]).max(0), "head_pos": p[-1, 18:21], "nail_depth": p[-1, 21]}
+            for k, v in sig.items():
+                self.signals.setdefault(k, []).append(np.asarray(v).tolist())
+        return f
+
+    def observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        d = self.data
+        nq, nqd = self.noise
+        return (d.qpos[:7] + self.rng.normal(0, nq, 7) if nq else d.qpos[:7].copy(),
+                d.qvel[:7] + self.rng.normal(0, nqd, 7) if nqd else d.qvel[:7].copy(),
+                d.sensordata[self.s_tau].copy())
+
+    def episode(self) -> dict:
+        return {"knocked": self.knocked, "knock_time": self.knock_time, "violations": dict(self.violations), "impact_violations": dict(self.impact_violations),
+                "worst": dict(self.worst), "head_start": self.head0.tolist(), "nail": self.nail.tolist(),
+                "control_dt": self.control_dt, "signals": self.signals, "sim_time": self.t}
+
+
+def serve(perturb: bool = True) -> None:
+    arm = SimArm()
+    tcp = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    tcp.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    tcp.bind((wire.HOST, 0))
+    tcp.listen(1)
+    udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    udp.bind((wire.HOST, 0))
+    udp.setblocking(False)
+    print(json.dumps({"tcp": tcp.getsockname()[1], "udp": udp.getsockname()[1]}), flush=True)
+    conn, _ = tcp.accept()
+    ctl = wire.JsonLines(conn)
+    client = None
+    seq = 0
+    running = False
+    chunk_dt = CHUNK * arm.dt_phys
+    next_t = time.monotonic()
+    overruns = 0
+    while True:
+        timeout = max(0.0, next_t - time.monotonic()) if running else 0.5
+        readable, _, _ = select.select([conn, udp], [], [], timeout)
+        now = time.monotonic()
+        if udp in readable:
+            while True:
+                try:
+                    buf = udp.recv(4096)
+                except BlockingIOError:
+                    break
+                cmd = wire.unpack_command(buf)
+                if cmd is not None and running:
+                    arm.command(now, cmd[2], cmd[3])
+        if conn in readable:
+            data = conn.recv(65536)
+            if not data:
+                return
+            for req in ctl.lines(data):
+                op = req.get("cmd")
+                if op == "info":
+                    ctl.send({"name": "sim", "joint_names": list(gen3.JOINT_NAMES),
+                              "position_lower": [j.limit[0] if j.limit else None for j in gen3.JOINTS],
+                              "position_upper": [j.limit[1] if j.limit else None for j in gen3.JOINTS],
+                              "velocity": gen3.VELOCITY_LIMIT.tolist(), "torque": gen3.TORQUE_LIMIT.tolist()})
+                elif op == "reset":
+                    client = (wire.HOST, int(req["client_udp_port"]))
+                    out = arm.reset(req["nail_xy"], int(req["seed"]), perturb and bool(req.get("perturb", True)))
+                    running, next_t, overruns = True, time.monotonic(), 0
+                    ctl.send({"ok": True, "perturbation": out, "first_seq": seq + 1})
+                elif op == "stop":
+                    arm.hold()
+                    ctl.send({"ok": True})
+                elif op == "episode":
+                    ctl.send({**arm.episode(), "overruns": overruns})
+                elif op == "quit":
+                    ctl.send({"ok": True})
+                    return
+                else:
+                    ctl.send({"error": f"unknown request {op!r}"})
+        if running and time.monotonic() >= next_t:
+            force = arm.chunk(next_t)
+            q, qd, tau = arm.observe()
+            seq += 1
+            if client is not None:
+                try:
+                    udp.sendto(wire.pack_state(seq, arm.t, q, qd, tau, force), client)
+                except OSError:
+                    pass
+            next_t += chunk_dt
+            if time.monotonic() - next_t > chunk_dt:  # fell behind by a whole chunk: count, keep wall time
+                overruns += 1
+                next_t = time.monotonic()
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m hmamp.deploy.sim_robot")
+    p.add_argument("--no-perturb", action="store_true", help="nominal physics, 1 period latency, no noise")
+    args = p.parse_args(argv)
+    try:
+        serve(perturb=not args.no_perturb)
+    except (KeyboardInterrupt, BrokenPipeError, ConnectionError):
+        pass
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
