@@ -20,6 +20,7 @@ COMMAND_MODULES = (
     "hmamp.sim.commands",
     "hmamp.learn.commands",
     "hmamp.eval.commands",
+    "hmamp.deploy.commands",
 )
 
 

@@ -19,6 +19,18 @@ from hmamp.deploy.safety import SafetyLayer
 from hmamp.deploy.watchdog import Watchdog
 
 HOLD_PERIODS = 5  # periods the arm is held at rest after a stop before the episode ends
+REALTIME_PRIORITY = 20  # SCHED_FIFO priority asked for by --realtime (1-99)
+
+
+def request_realtime(priority: int = REALTIME_PRIORITY) -> str:
+    """Ask Linux for SCHED_FIFO at ``priority`` for this process; returns what was granted."""
+    import os
+
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        return f"SCHED_FIFO {priority}"
+    except (AttributeError, OSError) as e:
+        return f"normal scheduling (SCHED_FIFO refused: {e})"
 
 
 @dataclass

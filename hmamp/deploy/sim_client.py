@@ -21,8 +21,9 @@ from hmamp.deploy.robot import Robot, RobotError, RobotInfo, RobotState
 
 
 class SimRobot(Robot):
-    def __init__(self, perturb: bool = True, start_timeout: float = 30.0) -> None:
+    def __init__(self, perturb: bool = True, realtime: bool = False, start_timeout: float = 30.0) -> None:
         cmd = [sys.executable, "-m", "hmamp.deploy.sim_robot"] + ([] if perturb else ["--no-perturb"])
+        cmd += ["--realtime"] if realtime else []
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         self.process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stdin=subprocess.DEVNULL, env=env)
         ready, _, _ = select.select([self.process.stdout], [], [], start_timeout)

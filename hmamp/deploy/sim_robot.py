@@ -5,7 +5,9 @@ JSON line, then steps the physics against the wall clock in chunks of ``CHUNK`` 
 and streams the state after each chunk (250 Hz). A command ``(q, v)`` is applied
 ``latency`` control periods after it arrives and drives the same servo as
 :class:`hmamp.sim.env.HammerEnv` (PD with velocity feedforward, gravity compensation, torque
-clamps, speed governor) to reach ``q`` at ``v`` one control period later, then hold.
+clamps, speed governor) to be at ``q`` moving at ``v`` one control period later, then hold
+(a robot whose command stream stops, stops). Commands are applied at the substep (2 ms) they
+fall due.
 
 Each ``reset`` draws a perturbation from its seed: link, gripper and hammer masses x U(0.9, 1.1)
 (gravity compensated for the nominal masses only), hammer/nail friction U(0.5, 1.25), PD gains
@@ -84,8 +86,7 @@ class SimArm:
         d.mocap_pos[0] = [nail_xy[0], nail_xy[1], TABLE_Z]
         d.ctrl[7:] = 1.0  # speed governor on, as in training
         mujoco.mj_forward(m, d)
-        self.hold_q = gen3.HOME_QPOS.copy()
-        self.segment_left = 0
+        self.line = None  # (t_end, q, v) of the command being executed
         self.queue: list[tuple[float, np.ndarray, np.ndarray]] = []
         self.violations = {"position": 0, "velocity": 0, "torque": 0, **{f"contact_{c}": 0 for c in FAILURE_CONTACTS}}
         self.impact_violations = {"position": 0, "velocity": 0, "torque": 0}  # after the head first touched the nail
@@ -107,36 +108,42 @@ class SimArm:
             self.queue.append((now + self.latency_steps * self.control_dt, q, v))
 
     def hold(self) -> None:
-        """Stop request: drop queued commands, hold the current set point."""
+        """Stop request: drop queued commands, hold where the arm is."""
         self.queue.clear()
-        self.segment_left = 0
+        self.line = None
         self.data.ctrl[:7] = 0.0
         self.data.act[:7] = np.clip(self.data.qpos[:7], self.q_lo, self.q_hi)
 
-    def _apply(self, q: np.ndarray, v: np.ndarray) -> None:
+    def _apply(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """A command applied at ``t``, as HammerEnv applies its reference each control step: the
+        servo set point restarts from ``q - v*dt`` and moves at ``v`` for one control period to
+        ``q``, leading by ``kd/kp * v`` (velocity feedforward through the PD); then it holds."""
         d = self.data
-        lead = (self.kd_i / self.kp_i) * v  # velocity feedforward through the set point, as HammerEnv
+        lead = (self.kd_i / self.kp_i) * v
         d.act[:7] = np.clip(q - v * self.control_dt + lead, self.q_lo, self.q_hi)
         d.ctrl[:7] = v
-        self.hold_q = q
-        self.segment_left = self.nsub
+        self.line = (t + self.control_dt, q, v)
+
+    def _servo(self, t: float) -> None:
+        if self.line is not None and t >= self.line[0] - 1e-9:  # the period is over: hold at q
+            self.data.ctrl[:7] = 0.0
+            self.data.act[:7] = np.clip(self.line[1], self.q_lo, self.q_hi)
+            self.line = None
 
     def chunk(self, now: float) -> float:
-        """Apply the due command, step CHUNK substeps; returns the peak head-nail force (N)."""
+        """Step CHUNK substeps from wall time ``now``, applying each command when due; returns
+        the peak head-nail force (N)."""
         d, m = self.data, self.model
-        due = [c for c in self.queue if c[0] <= now]
-        if due:
-            self.queue = [c for c in self.queue if c[0] > now]
-            _, q, v = due[-1]
-            self._apply(q, v)
         peak = 0.0
-        for _ in range(CHUNK):
-            if self.segment_left == 0 and d.ctrl[:7].any():
-                d.ctrl[:7] = 0.0
-                d.act[:7] = np.clip(self.hold_q, self.q_lo, self.q_hi)
+        for i in range(CHUNK):
+            t = now + i * self.dt_phys
+            if self.queue and self.queue[0][0] <= t:
+                due = [c for c in self.queue if c[0] <= t]
+                self.queue = self.queue[len(due):]
+                self._apply(t, due[-1][1], due[-1][2])
+            self._servo(t)
             mujoco.mj_step(m, d)
             self.t += self.dt_phys
-            self.segment_left = max(0, self.segment_left - 1)
             peak = max(peak, self._account())
         return peak
 
@@ -260,7 +267,12 @@ def serve(perturb: bool = True) -> None:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m hmamp.deploy.sim_robot")
     p.add_argument("--no-perturb", action="store_true", help="nominal physics, 1 period latency, no noise")
+    p.add_argument("--realtime", action="store_true", help="ask for SCHED_FIFO scheduling (as a robot controller runs)")
     args = p.parse_args(argv)
+    if args.realtime:
+        from hmamp.deploy.loop import request_realtime
+
+        request_realtime()
     try:
         serve(perturb=not args.no_perturb)
     except (KeyboardInterrupt, BrokenPipeError, ConnectionError):

@@ -13,7 +13,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from hmamp.deploy.loop import Operator, run_episode, timing_summary
+from hmamp.deploy.limits import VELOCITY_FRACTION
+from hmamp.deploy.loop import Operator, request_realtime, run_episode, timing_summary
 
 BACKSWING_RISE = 0.15  # m, as hmamp.eval.metrics.BACKSWING_RISE
 
@@ -21,7 +22,8 @@ BACKSWING_RISE = 0.15  # m, as hmamp.eval.metrics.BACKSWING_RISE
 def placements(meta: dict, n: int, seed: int) -> np.ndarray:
     (x0, x1), (y0, y1) = meta["scene"]["nail_x_m"], meta["scene"]["nail_y_m"]
     rng = np.random.default_rng([seed, 0x4445504C])  # "DEPL"
-    return np.stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)], axis=1)
+    u = rng.uniform(size=(n, 2))  # row i does not depend on n
+    return np.column_stack([x0 + (x1 - x0) * u[:, 0], y0 + (y1 - y0) * u[:, 1]])
 
 
 def trial_record(i: int, xy, perturbation: dict, ep, rob: dict) -> dict:
@@ -54,8 +56,10 @@ def trial_record(i: int, xy, perturbation: dict, ep, rob: dict) -> dict:
 
 
 def run_sim_trials(policy, meta: dict, n: int, seed: int, dry_run: bool = False, perturb: bool = True,
-                   log=print, keep_traces: bool = True) -> dict:
-    """Run ``n`` trials; returns the summary document (trials, totals, timing, traces)."""
+                   log=print, keep_traces: bool = True, velocity_fraction: float = VELOCITY_FRACTION, nail=None,
+                   realtime: bool = False) -> dict:
+    """Run ``n`` trials (the nail at ``nail`` (x, y) m, else fresh placements); returns the summary
+    document (trials, totals, timing, traces)."""
     from hmamp.deploy.actions import ActionMap
     from hmamp.deploy.limits import SafetyLimits
     from hmamp.deploy.robot import check_compatible
@@ -70,15 +74,17 @@ def run_sim_trials(policy, meta: dict, n: int, seed: int, dry_run: bool = False,
     observer = EncoderObservation(model, np.asarray(meta["home_qpos"]), int(ctl["episode_steps"]))
     action_map = ActionMap(meta, model)
     watchdog = Watchdog(float(ctl["dt_s"]), check_tracking=not dry_run)
-    robot = SimRobot(perturb=perturb)
+    scheduling = request_realtime() if realtime else "normal scheduling"
+    robot = SimRobot(perturb=perturb, realtime=realtime)
     records, traces, periods, lateness, misses = [], [], [], [], 0
     try:
         check_compatible(meta, robot.info())
         with Operator() as op:
-            for i, xy in enumerate(placements(meta, n, seed)):
+            xys = placements(meta, n, seed) if nail is None else np.tile(np.asarray(nail, float), (n, 1))
+            for i, xy in enumerate(xys):
                 pert = robot.reset(xy, seed * 100003 + i)
                 time.sleep(0.05)  # let the arm settle at home and the state stream start
-                limits = SafetyLimits.from_sidecar(meta, xy)
+                limits = SafetyLimits.from_sidecar(meta, xy, velocity_fraction=velocity_fraction)
                 safety = SafetyLayer(limits, model)
                 nail = limits.nail.copy()
                 ep = run_episode(robot, policy, action_map, safety, observer, nail, watchdog, int(ctl["episode_steps"]),
@@ -103,7 +109,7 @@ def run_sim_trials(policy, meta: dict, n: int, seed: int, dry_run: bool = False,
     timing = timing_summary(periods, lateness, float(ctl["dt_s"]), misses)
     return {
         "format": "hmamp-deploy", "version": 1, "robot": "sim", "dry_run": dry_run, "perturbed": perturb, "seed": seed,
-        "trials": len(records),
+        "trials": len(records), "scheduling": scheduling, "velocity_fraction": velocity_fraction,
         "summary": {
             "knock_rate": sum(r["success"] for r in records) / k,
             "backswing_rate": sum(r["backswing"] for r in records) / k,
@@ -120,6 +126,6 @@ def run_sim_trials(policy, meta: dict, n: int, seed: int, dry_run: bool = False,
         },
         "per_trial": records,
         "traces": traces,
-        "limits": SafetyLimits.from_sidecar(meta, (0.0, 0.0)).describe(),
+        "limits": SafetyLimits.from_sidecar(meta, (0.0, 0.0), velocity_fraction=velocity_fraction).describe(),
         "policy": SimpleNamespace(**meta["provenance"]).__dict__,
     }

@@ -3,7 +3,8 @@
 Any of them engages the safety layer's controlled stop (decelerate within limits, then hold),
 logged with its reason:
 
-* no fresh robot state for ``stale_periods`` control periods (2);
+* no fresh robot state for ``stale_periods`` (1.8) control periods, so the stop engages
+  within two periods of the last state the robot sent;
 * a NaN or infinite value in the robot state or the policy's output;
 * the loop falling behind: a period started more than ``behind_periods`` (1) late;
 * the measured joints more than ``max_tracking_error`` (0.35 rad) away from the command.
@@ -21,7 +22,7 @@ from hmamp.deploy.robot import RobotState
 @dataclass
 class Watchdog:
     dt: float  # s, control period
-    stale_periods: float = 2.0
+    stale_periods: float = 1.8  # < 2: the stop engages within two periods of the last state
     behind_periods: float = 1.0
     max_tracking_error: float = 0.35  # rad; 3 periods of latency at full speed lag ~0.1 rad
     check_tracking: bool = True
