@@ -74,7 +74,7 @@ def run_sim_trials(policy, meta: dict, n: int, seed: int, dry_run: bool = False,
     observer = EncoderObservation(model, np.asarray(meta["home_qpos"]), int(ctl["episode_steps"]))
     action_map = ActionMap(meta, model)
     watchdog = Watchdog(float(ctl["dt_s"]), check_tracking=not dry_run)
-    scheduling = request_realtime() if realtime else "normal scheduling"
+    scheduling = request_realtime() if realtime else "normal scheduling"  # kept for the process
     robot = SimRobot(perturb=perturb, realtime=realtime)
     records, traces, periods, lateness, misses = [], [], [], [], 0
     try:
