@@ -83,6 +83,11 @@ def cmd_deploy(args: argparse.Namespace) -> int:
     from hmamp.deploy.runtime import OnnxPolicy
 
     policy = OnnxPolicy(args.policy)
+    from hmamp.deploy.sidecar import scene_sha256
+
+    if policy.meta["scene"].get("sha256") != scene_sha256():
+        raise UserError("the policy was exported with another scene model; its forward kinematics would not match: "
+                        "export it again with this version", args.policy)
     if args.robot == "sim":
         return _deploy_sim(args, policy)
     from hmamp.deploy.real import deploy_kortex

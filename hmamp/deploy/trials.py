@@ -96,7 +96,7 @@ def run_sim_trials(policy, meta: dict, n: int, seed: int, dry_run: bool = False,
                 lateness += ep.lateness
                 misses += ep.deadline_misses
                 if keep_traces:
-                    traces.append({"trial": i, **ep.trace, "robot_signals": rob["signals"]})
+                    traces.append({"trial": i, **ep.trace, "events": ep.events, "robot_signals": rob["signals"]})
                 log(f"trial {i + 1}/{n}: nail ({xy[0]:.3f}, {xy[1]:.3f}) knock {rec['knocked']} backswing {rec['backswing']} "
                     f"rise {rec['head_rise_m']:.3f} m violations {rec['limit_violations']} collisions {rec['collisions']} "
                     f"latency {pert['latency_periods']} stop: {ep.stop_reason}")
