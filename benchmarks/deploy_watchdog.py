@@ -2,7 +2,9 @@
 
 Run: ``python benchmarks/deploy_watchdog.py POLICY.onnx [--repeats 10] [--realtime]``.
 Each repeat starts the sim robot, plays the shipped policy's strike, and 1.0 s in (mid-swing)
-sends SIGKILL or SIGSTOP; it reports the time from the signal to the stop engaging, ms.
+sends SIGKILL or SIGSTOP; it reports the time from the signal to the stop engaging, ms (runs
+that stopped for another reason first, e.g. a loop that fell behind on a loaded machine, are
+listed apart).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import time
 import numpy as np
 
 
-def one(policy, fault: str, realtime: bool) -> float:
+def one(policy, fault: str, realtime: bool) -> tuple[float, str]:
     from hmamp.deploy.actions import ActionMap
     from hmamp.deploy.limits import SafetyLimits
     from hmamp.deploy.loop import run_episode
@@ -48,8 +50,7 @@ def one(policy, fault: str, realtime: bool) -> float:
         if fault == "freeze":
             os.kill(robot.process.pid, signal.SIGCONT)
         robot.close()
-    assert ep.stop_reason.startswith("no fresh robot state"), ep.stop_reason
-    return (ep.stop_time - at["t"]) * 1e3
+    return (ep.stop_time - at["t"]) * 1e3, ep.stop_reason
 
 
 def main() -> None:
@@ -65,8 +66,13 @@ def main() -> None:
     policy = OnnxPolicy(args.policy)
     out = {"scheduling": sched}
     for fault in ("kill", "freeze"):
-        ms = np.array([one(policy, fault, args.realtime) for _ in range(args.repeats)])
-        out[fault] = {"repeats": len(ms), "stop_after_ms_min": round(float(ms.min()), 2),
+        runs = [one(policy, fault, args.realtime) for _ in range(args.repeats)]
+        ms = np.array([t for t, why in runs if why.startswith("no fresh robot state")])
+        other = [why for _, why in runs if not why.startswith("no fresh robot state")]
+        if not len(ms):
+            out[fault] = {"repeats": len(runs), "stopped_earlier_for": other}
+            continue
+        out[fault] = {"repeats": len(runs), "stopped_earlier_for": other, "stop_after_ms_min": round(float(ms.min()), 2),
                       "stop_after_ms_median": round(float(np.median(ms)), 2), "stop_after_ms_max": round(float(ms.max()), 2),
                       "limit_ms": 2 * 1e3 * float(policy.meta["control"]["dt_s"])}
     print(json.dumps(out, indent=1))
