@@ -20,6 +20,7 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=50)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--realtime", action="store_true")
+    ap.add_argument("--observe", choices=("reference", "measured"), default="reference")
     ap.add_argument("--json")
     args = ap.parse_args()
     from hmamp.deploy.runtime import OnnxPolicy
@@ -29,11 +30,11 @@ def main() -> None:
     load0 = os.getloadavg()
     t0 = time.monotonic()
     policy = OnnxPolicy(args.policy)
-    doc = run_sim_trials(policy, policy.meta, args.trials, args.seed, realtime=args.realtime)
+    doc = run_sim_trials(policy, policy.meta, args.trials, args.seed, realtime=args.realtime, observe=args.observe)
     doc.pop("traces")
     doc["machine"] = {"cpus": os.cpu_count(), "loadavg_before": load0, "loadavg_after": os.getloadavg(),
                       "wall_s": round(time.monotonic() - t0, 1)}
-    print(json.dumps({"summary": doc["summary"], "scheduling": doc["scheduling"], "machine": doc["machine"]}, indent=1))
+    print(json.dumps({"summary": doc["summary"], "scheduling": doc["scheduling"], "observe": doc["observe"], "machine": doc["machine"]}, indent=1))
     if args.json:
         write_json(args.json, doc)
 

@@ -180,7 +180,7 @@ def test_speeds_sent_in_degrees_within_limits():
 
 def deploy_args(**kw):
     a = dict(ip="192.168.1.10", username="admin", password="admin", nail=(0.6, 0.0), dry_run=False, speed_fraction=0.85,
-             realtime=False, trace=None, json=None)
+             realtime=False, trace=None, json=None, observe="reference")
     a.update(kw)
     return SimpleNamespace(**a)
 

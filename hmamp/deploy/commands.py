@@ -100,7 +100,8 @@ def _deploy_sim(args, policy) -> int:
     from hmamp.fileio import write_json
 
     doc = run_sim_trials(policy, policy.meta, args.trials, args.seed, dry_run=args.dry_run, perturb=not args.no_perturb,
-                         velocity_fraction=args.speed_fraction, nail=args.nail, realtime=args.realtime)
+                         velocity_fraction=args.speed_fraction, nail=args.nail, realtime=args.realtime,
+                         observe=args.observe)
     s = doc["summary"]
     print(f"sim{' (dry run)' if args.dry_run else ''}, {doc['scheduling']}: {doc['trials']} trials, knock {100 * s['knock_rate']:.0f} %, "
           f"backswing {100 * s['backswing_rate']:.0f} %, limit violations {s['limit_violations']} "
@@ -140,6 +141,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-perturb", action="store_true", help="sim: nominal physics (1 period latency, no noise)")
     p.add_argument("--speed-fraction", type=_fraction, default=VELOCITY_FRACTION,
                    help=f"joint speed cap as a fraction of Kinova's limits (default {VELOCITY_FRACTION})")
+    p.add_argument("--observe", choices=("reference", "measured"), default="reference",
+                   help="joint state the policy sees: the commanded reference (default; free of the arm's "
+                        "latency) or the measured joints")
     p.add_argument("--realtime", action="store_true", help="run the loop (and the sim robot) under SCHED_FIFO")
     p.add_argument("--json", metavar="OUT", help="write the trials' summary (hmamp report --eval reads it)")
     p.add_argument("--trace", metavar="OUT", help="write every period's state, commands and safety events as JSON")

@@ -41,7 +41,7 @@ class SafetyLimits:
     box_hi: np.ndarray = field(default_factory=lambda: np.array([1.00, 0.55, 0.75]))
     floor_clearance: float = 0.08
     strike_radius: float = 0.08
-    strike_depth: float = 0.15
+    strike_depth: float = 0.30
     slow_height: float = 0.12
     slow_speed: float = 0.5
     body_clearance: float = 0.05

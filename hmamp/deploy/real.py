@@ -65,7 +65,8 @@ def deploy_kortex(args, policy, api=None, prompt=input, out=print) -> int:
         with Operator() as op:
             ep = run_episode(robot, policy, ActionMap(meta, model), safety,
                              EncoderObservation(model, home, int(ctl["episode_steps"])), limits.nail.copy(), watchdog,
-                             int(ctl["episode_steps"]), float(ctl["knock_force_N"]), dry_run=args.dry_run, operator=op)
+                             int(ctl["episode_steps"]), float(ctl["knock_force_N"]), dry_run=args.dry_run, operator=op,
+                             observe=args.observe)
     finally:
         robot.stop()
         robot.close()

@@ -12,7 +12,8 @@ fall due.
 Each ``reset`` draws a perturbation from its seed: link, gripper and hammer masses x U(0.9, 1.1)
 (gravity compensated for the nominal masses only), hammer/nail friction U(0.5, 1.25), PD gains
 x U(0.9, 1.1), command latency of 1-3 control periods, Gaussian encoder noise. Limit
-violations are counted here, at the robot, at every physics substep.
+violations are counted here, at the robot, at every physics substep: those before the first
+contact (free motion) apart from those after it (a blow or a collision whips the joints).
 """
 
 from __future__ import annotations
@@ -89,7 +90,8 @@ class SimArm:
         self.line = None  # (t_end, q, v) of the command being executed
         self.queue: list[tuple[float, np.ndarray, np.ndarray]] = []
         self.violations = {"position": 0, "velocity": 0, "torque": 0, **{f"contact_{c}": 0 for c in FAILURE_CONTACTS}}
-        self.impact_violations = {"position": 0, "velocity": 0, "torque": 0}  # after the head first touched the nail
+        self.impact_violations = {"position": 0, "velocity": 0, "torque": 0}  # after the first contact
+        self.impact_contacts = {f"contact_{c}": 0 for c in FAILURE_CONTACTS}  # after the knock, e.g. the head on the block
         self.touched = False
         self.worst = {"velocity_ratio": 0.0, "torque_ratio": 0.0, "velocity_ratio_impact": 0.0, "torque_ratio_impact": 0.0}
         self.signals: dict[str, list] = {}
@@ -155,17 +157,21 @@ class SimArm:
         f = float(np.linalg.norm(force))
         vr = float((np.abs(qd) / gen3.VELOCITY_LIMIT).max())
         tr = float((np.abs(tau) / gen3.TORQUE_LIMIT).max())
-        self.touched |= f > 1.0
-        w = "_impact" if self.touched else ""
+        contact = [bool(s[i] > 0) for i in self.s_fail]
+        # before the first contact of any kind (the nail, or the block/table/base on a miss) the
+        # motion is the servo's and the safety layer's; after it, a blow or a collision drives the
+        # joints, and what follows is counted apart
+        for c, hit in zip(FAILURE_CONTACTS, contact):  # as HammerEnv: a contact before the knock fails it
+            (self.violations if not self.knocked else self.impact_contacts)[f"contact_{c}"] += int(hit)
+        self.touched |= f > 1.0 or any(contact)  # the substep a contact starts in is the contact's
+        before = not self.touched
+        w = "" if before else "_impact"
         self.worst["velocity_ratio" + w] = max(self.worst["velocity_ratio" + w], vr)
         self.worst["torque_ratio" + w] = max(self.worst["torque_ratio" + w], tr)
-        # a blow's reaction whips the joints: what follows the first touch is counted apart
-        v = self.impact_violations if self.touched else self.violations
+        v = self.violations if before else self.impact_violations
         v["position"] += int(np.any(q < self.q_lo) or np.any(q > self.q_hi))
         v["velocity"] += int(vr > 1.0)
         v["torque"] += int(tr > 1.0 + 1e-9)
-        for c, i in zip(FAILURE_CONTACTS, self.s_fail):
-            self.violations[f"contact_{c}"] += int(s[i] > 0)
         if f >= 20.0 and not self.knocked:
             self.knocked, self.knock_time = True, self.t
         self._period.append(np.concatenate([force, [f], tau, qd, s[self.s_head], [s[self.s_depth.start]]]))
@@ -188,6 +194,7 @@ class SimArm:
 
     def episode(self) -> dict:
         return {"knocked": self.knocked, "knock_time": self.knock_time, "violations": dict(self.violations), "impact_violations": dict(self.impact_violations),
+                "impact_contacts": dict(self.impact_contacts),
                 "worst": dict(self.worst), "head_start": self.head0.tolist(), "nail": self.nail.tolist(),
                 "control_dt": self.control_dt, "signals": self.signals, "sim_time": self.t}
 

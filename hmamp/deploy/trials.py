@@ -49,7 +49,8 @@ def trial_record(i: int, xy, perturbation: dict, ep, rob: dict) -> dict:
         "backswing": rise >= BACKSWING_RISE, "head_rise_m": rise, "knock_impulse_Ns": impulse,
         "time_to_knock_s": rob["knock_time"], "limit_violations": limit, "collisions": contacts,
         "violations": v, "impact_violations": rob["impact_violations"],
-        "impact_limit_violations": sum(rob["impact_violations"].values()), "worst": rob["worst"], "stop_reason": ep.stop_reason,
+        "impact_limit_violations": sum(rob["impact_violations"].values()), "worst": rob["worst"],
+        "contacts_after_knock": sum(rob["impact_contacts"].values()), "stop_reason": ep.stop_reason,
         "safety_events": len([e for e in ep.events if e["kind"] != "stop"]), "events": ep.events[:20],
         "sim_overruns": rob.get("overruns", 0), "deadline_misses": ep.deadline_misses,
     }
@@ -57,9 +58,9 @@ def trial_record(i: int, xy, perturbation: dict, ep, rob: dict) -> dict:
 
 def run_sim_trials(policy, meta: dict, n: int, seed: int, dry_run: bool = False, perturb: bool = True,
                    log=print, keep_traces: bool = True, velocity_fraction: float = VELOCITY_FRACTION, nail=None,
-                   realtime: bool = False) -> dict:
+                   realtime: bool = False, only=None, observe: str = "reference") -> dict:
     """Run ``n`` trials (the nail at ``nail`` (x, y) m, else fresh placements); returns the summary
-    document (trials, totals, timing, traces)."""
+    document (trials, totals, timing, traces). ``only`` (trial indices) replays some of them."""
     from hmamp.deploy.actions import ActionMap
     from hmamp.deploy.limits import SafetyLimits
     from hmamp.deploy.robot import check_compatible
@@ -82,13 +83,15 @@ def run_sim_trials(policy, meta: dict, n: int, seed: int, dry_run: bool = False,
         with Operator() as op:
             xys = placements(meta, n, seed) if nail is None else np.tile(np.asarray(nail, float), (n, 1))
             for i, xy in enumerate(xys):
+                if only is not None and i not in only:
+                    continue  # replay chosen trials of a run: same placement, same perturbation
                 pert = robot.reset(xy, seed * 100003 + i)
                 time.sleep(0.05)  # let the arm settle at home and the state stream start
                 limits = SafetyLimits.from_sidecar(meta, xy, velocity_fraction=velocity_fraction)
                 safety = SafetyLayer(limits, model)
                 nail = limits.nail.copy()
                 ep = run_episode(robot, policy, action_map, safety, observer, nail, watchdog, int(ctl["episode_steps"]),
-                                 float(ctl["knock_force_N"]), dry_run=dry_run, operator=op)
+                                 float(ctl["knock_force_N"]), dry_run=dry_run, operator=op, observe=observe)
                 rob = robot.episode()
                 rec = trial_record(i, xy, pert, ep, rob)
                 records.append(rec)
@@ -110,6 +113,7 @@ def run_sim_trials(policy, meta: dict, n: int, seed: int, dry_run: bool = False,
     return {
         "format": "hmamp-deploy", "version": 1, "robot": "sim", "dry_run": dry_run, "perturbed": perturb, "seed": seed,
         "trials": len(records), "scheduling": scheduling, "velocity_fraction": velocity_fraction,
+        "observe": "reference" if dry_run else observe,
         "summary": {
             "knock_rate": sum(r["success"] for r in records) / k,
             "backswing_rate": sum(r["backswing"] for r in records) / k,
