@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hmamp.deploy.sidecar import sidecar_path, sidecar_dict
+from hmamp.deploy.sidecar import sidecar_dict, sidecar_path
 from hmamp.deploy.source import TrainedPolicy, load_trained
 from hmamp.errors import UserError
 from hmamp.fileio import write_bytes, write_json
@@ -70,9 +70,8 @@ def random_observations(trained: TrainedPolicy, n: int, seed: int) -> np.ndarray
 
 def recorded_observations(trained: TrainedPolicy, n: int, seed: int, envs: int = 16) -> np.ndarray:
     """``n`` observations recorded from HammerEnv driven by the torch policy (its action mapping)."""
-    from hmamp.sim.env import EnvConfig, HammerEnv
-
     from hmamp.deploy.sidecar import env_config
+    from hmamp.sim.env import HammerEnv
 
     cfg = dataclasses.replace(env_config(trained.config), num_envs=envs, threads=1)
     env = HammerEnv(cfg, seed=seed)
