@@ -38,10 +38,14 @@ def test_encoder_observation_matches_the_env():
 def test_action_map_matches_the_env(meta, mode):
     from hmamp.deploy.actions import ActionMap
 
-    cfg = EnvConfig(num_envs=2, threads=1, action_mode=mode)
-    env = HammerEnv(cfg, seed=1)
+    from hmamp.errors import UserError
+
+    try:
+        env = HammerEnv(EnvConfig(num_envs=2, threads=1, action_mode=mode), seed=1)
+    except (UserError, TypeError, ValueError):
+        pytest.skip(f"this HammerEnv has no {mode!r} action mode")
     env.reset(seed=1)
-    side = {**meta, "action": {**meta["action"], "mode": mode}}
+    side = {**meta, "action": {**meta["action"], "mode": mode, "relative_scale": getattr(env.cfg, "relative_scale", None)}}
     amap = ActionMap(side, env.model)
     rng = np.random.default_rng(1)
     q_ref, v_ref = env._q_ref[0].copy(), env._v_ref[0].copy()

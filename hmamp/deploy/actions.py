@@ -28,7 +28,7 @@ class ActionMap:
         self.dt = float(meta["control"]["dt_s"])
         self.clip = float(a["clip"])
         self.scale = float(a["action_scale"])
-        self.rel_scale = float(a["relative_scale"])
+        self.rel_scale = float(a["relative_scale"]) if a.get("relative_scale") is not None else None
         self.head_speed, self.turn_rate, self.null_gain = float(a["head_speed"]), float(a["turn_rate"]), float(a["null_gain"])
         self.damping = float(a["jacobian_damping"])
         self.home = np.asarray(meta["home_qpos"], np.float64)

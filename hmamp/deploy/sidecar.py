@@ -88,7 +88,7 @@ def sidecar_dict(trained, onnx_name: str, onnx_sha256: str, parity: dict) -> dic
         "observation": {"dim": offset, "layout": layout, "noise_in_training": {
             "positions_m": cfg.noise_pos if cfg.obs_noise else 0.0, "joints_rad": cfg.noise_joint if cfg.obs_noise else 0.0}},
         "action": {"mode": cfg.action_mode, "dim": trained.action_dim, "clip": cfg.action_clip,
-                   "action_scale": cfg.action_scale, "relative_scale": cfg.relative_scale,
+                   "action_scale": cfg.action_scale, "relative_scale": getattr(cfg, "relative_scale", None),
                    "head_speed": cfg.head_speed, "turn_rate": cfg.turn_rate, "null_gain": cfg.null_gain,
                    "jacobian_damping": DAMPING, "reference_speed_fraction": REFERENCE_SPEED_FRACTION,
                    "meaning": ACTION_MEANING[cfg.action_mode],
