@@ -29,7 +29,6 @@ ACTION_MEANING = {
                  "the acceleration limits, integrated into the joint reference q_ref",
     "absolute": "a (7,): joint target q_des = home + action_scale * a (rad), approached by q_ref within "
                 "reference_speed_fraction * velocity limits and the acceleration limits",
-    "relative": "a (7,): joint target q_des = q_ref + relative_scale * a (rad), approached as in 'absolute'",
 }
 
 
@@ -88,7 +87,7 @@ def sidecar_dict(trained, onnx_name: str, onnx_sha256: str, parity: dict) -> dic
         "observation": {"dim": offset, "layout": layout, "noise_in_training": {
             "positions_m": cfg.noise_pos if cfg.obs_noise else 0.0, "joints_rad": cfg.noise_joint if cfg.obs_noise else 0.0}},
         "action": {"mode": cfg.action_mode, "dim": trained.action_dim, "clip": cfg.action_clip,
-                   "action_scale": cfg.action_scale, "relative_scale": getattr(cfg, "relative_scale", None),
+                   "action_scale": cfg.action_scale,
                    "head_speed": cfg.head_speed, "turn_rate": cfg.turn_rate, "null_gain": cfg.null_gain,
                    "jacobian_damping": DAMPING, "reference_speed_fraction": REFERENCE_SPEED_FRACTION,
                    "meaning": ACTION_MEANING[cfg.action_mode],

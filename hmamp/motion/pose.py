@@ -14,11 +14,24 @@ import os
 import struct
 import subprocess
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from hmamp.errors import UserError
+
+BODY_ROLES = ("hip", "shoulder", "elbow", "wrist", "hand")
+
+
+@dataclass
+class PoseFrame:
+    """Body keypoints of one frame, per candidate side (``sides``), in ``BODY_ROLES`` order."""
+
+    sides: tuple[str, ...]
+    image_xy: np.ndarray  # (S, 5, 2) px
+    visibility: np.ndarray  # (S, 5) in [0, 1]; 0 = not found
+    world_xyz: np.ndarray | None = None  # (S, 5, 3) m, MediaPipe's hip-centred world frame
 
 POSE_PYTHON_ENV = "HMAMP_POSE_PYTHON"
 POSE_MODEL_ENV = "HMAMP_POSE_MODEL"
@@ -104,8 +117,6 @@ class MediaPipePoseDetector:
 
     def detect(self, frame: np.ndarray, timestamp_ms: int):
         """Body keypoints in ``frame`` (BGR uint8), or None if no person is found."""
-        from hmamp.motion.video import BODY_ROLES, PoseFrame
-
         h, w = frame.shape[:2]
         if self._proc is None:
             self._start(w, h)

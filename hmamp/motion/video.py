@@ -12,7 +12,6 @@ image keypoints to :func:`hmamp.motion.retarget.retarget`.
 
 from __future__ import annotations
 
-import os
 import re
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -25,12 +24,12 @@ import numpy as np
 from hmamp.errors import UserError
 from hmamp.fileio import atomic_path
 from hmamp.motion.clip import ROLES, Clip
-from hmamp.motion.pose import MEDIAPIPE_LANDMARKS, MediaPipePoseDetector, resolve_pose_model  # noqa: F401
+from hmamp.motion.pose import (BODY_ROLES, MEDIAPIPE_LANDMARKS, MediaPipePoseDetector, PoseFrame,  # noqa: F401
+                               resolve_pose_model)
 from hmamp.motion.retarget import retarget
 from hmamp.motion.tracking import PointTracker, TrackerParams, fill_gaps, frames_text, lost_runs
 from hmamp.progress import bar
 
-BODY_ROLES = ("hip", "shoulder", "elbow", "wrist", "hand")
 MARKED_BODY_ROLES = BODY_ROLES[:4]  # what --body-points marks
 TOOL_ROLES = ROLES[4:]  # grasp, handle, mid, function
 
@@ -90,16 +89,6 @@ def iter_frames(path: str | Path) -> Iterator[np.ndarray]:
             yield frame
     finally:
         cap.release()
-
-
-@dataclass
-class PoseFrame:
-    """Body keypoints of one frame, per candidate side (``sides``), in ``BODY_ROLES`` order."""
-
-    sides: tuple[str, ...]
-    image_xy: np.ndarray  # (S, 5, 2) px
-    visibility: np.ndarray  # (S, 5) in [0, 1]; 0 = not found
-    world_xyz: np.ndarray | None = None  # (S, 5, 3) m, MediaPipe's hip-centred world frame
 
 
 class PoseDetector(Protocol):

@@ -48,6 +48,7 @@ from hmamp.sim import gen3
 from hmamp.sim.env_config import EnvConfig, check_config
 from hmamp.sim.backend import MujocoBackend, PhysicsBackend
 from hmamp.sim.blows import BLOW_WINDOW, CONTACT_FORCE, Blows  # noqa: F401  (re-exported)
+from hmamp.sim.reference import at_velocity, scaled_into_limits, toward_target
 from hmamp.sim.observation import OBS_LAYOUT, build_observation, obs_layout  # noqa: F401 (OBS_LAYOUT re-exported)
 from hmamp.sim.scene import BLOCK_HALF, KEYPOINT_SITES, NAIL_PROTRUSION, TABLE_Z, load_model
 from hmamp.sim.task_space import HeadJacobian, joint_velocities
@@ -170,10 +171,7 @@ class HammerEnv:
 
     def _within_speed_limits(self, qd: np.ndarray) -> np.ndarray:
         """Joint velocities ``qd (k, 7)`` rad/s scaled down, each row as a whole, to the speed limits."""
-        if not self.cfg.speed_limits:
-            return qd
-        over = (np.abs(qd) / self._vmax).max(axis=1, keepdims=True)
-        return qd / np.maximum(over, 1.0)
+        return scaled_into_limits(qd, self._vmax) if self.cfg.speed_limits else qd
 
     def set_start_poses(self, start_poses) -> None:
         """Use ``start_poses`` (:class:`hmamp.sim.start_poses.StartPoses`) for the fraction
@@ -199,30 +197,13 @@ class HammerEnv:
             self._v_ref[:] = (q_des - self._q_ref) / dt
             self._q_ref[:] = q_des
             return
-        err = q_des - self._q_ref
-        # fastest speed from which the reference can still stop at the target
-        v_stop = np.sqrt(2.0 * self._amax * np.abs(err))
-        cap = np.minimum(self._vmax, v_stop)
-        v = np.clip(err / dt, -cap, cap)
-        v = np.clip(v, self._v_ref - self._amax * dt, self._v_ref + self._amax * dt)
-        v = np.clip(v, -self._vmax, self._vmax)
-        self._v_ref[:] = v
-        self._q_ref += v * dt
+        self._q_ref[:], self._v_ref[:] = toward_target(q_des, self._q_ref, self._v_ref, self._vmax, self._amax, dt)
 
     def _reference_velocity(self, qd: np.ndarray) -> None:
-        """Move q_ref at joint velocities ``qd`` (N, 7) rad/s for one control step. With speed
-        limits, the velocity and its change are each scaled down as a whole (per env) into the
-        limits, so the reference keeps the commanded direction in joint space, and with it the
-        head's direction of motion."""
-        dt = self.cfg.control_dt
-        if self.cfg.speed_limits:
-            qd = self._within_speed_limits(qd)
-            dv = qd - self._v_ref
-            over = (np.abs(dv) / (self._amax * dt)).max(axis=1, keepdims=True)
-            qd = self._v_ref + dv / np.maximum(over, 1.0)
-        q = np.clip(self._q_ref + qd * dt, self._q_lo, self._q_hi)
-        self._v_ref[:] = (q - self._q_ref) / dt
-        self._q_ref[:] = q
+        """Move q_ref at joint velocities ``qd`` (N, 7) rad/s for one control step
+        (:func:`hmamp.sim.reference.at_velocity`)."""
+        self._q_ref[:], self._v_ref[:] = at_velocity(qd, self._q_ref, self._v_ref, self._vmax, self._amax,
+                                                     self.cfg.control_dt, self._q_lo, self._q_hi, self.cfg.speed_limits)
 
     def actions_for(self, q_target: np.ndarray) -> np.ndarray:
         """The actions (N, 7) whose joint targets are ``q_target`` (N, 7) rad this step: the
