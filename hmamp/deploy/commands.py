@@ -3,62 +3,24 @@
 from __future__ import annotations
 
 import argparse
-import math
-from pathlib import Path
 
+from hmamp.cli_args import check_output_file, finite_float, positive_int
 from hmamp.deploy.limits import VELOCITY_FRACTION
 from hmamp.errors import UserError
 
 
-def _positive_int(name: str):
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise UserError(f"expected a whole number, got {text!r}", name) from None
-        if v < 1:
-            raise UserError(f"must be at least 1, got {v}", name)
-        return v
-
-    return parse
-
-
-def _finite(name: str):
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise UserError(f"expected a number, got {text!r}", name) from None
-        if not math.isfinite(v):
-            raise UserError(f"must be finite, got {text}", name)
-        return v
-
-    return parse
-
-
 def _fraction(text: str) -> float:
-    v = _finite("--speed-fraction")(text)
+    v = finite_float("--speed-fraction")(text)
     if not 0.0 < v <= 1.0:
         raise UserError(f"must be in (0, 1], got {text}", "--speed-fraction")
     return v
-
-
-def _check_out(path: str | None, option: str) -> None:
-    from hmamp.fileio import ensure_writable_dir
-
-    if path is None:
-        return
-    p = Path(path)
-    if p.is_dir():
-        raise UserError("is a folder, expected a file path", option)
-    ensure_writable_dir(p.parent if str(p.parent) else ".")
 
 
 def cmd_export(args: argparse.Namespace) -> int:
     from hmamp.deploy.export import export
     from hmamp.deploy.sidecar import sidecar_path
 
-    _check_out(args.out, "--out")
+    check_output_file(args.out, "--out")
     meta = export(args.run, args.out)
     par = meta["parity"]
     print(f"wrote {args.out} and {sidecar_path(args.out)}: action mode {meta['action']['mode']}, "
@@ -78,8 +40,8 @@ def cmd_deploy(args: argparse.Namespace) -> int:
             raise UserError("a real arm plays one strike per run", "--trials")
     elif args.ip:
         raise UserError("--ip is for --robot kortex", "--ip")
-    _check_out(args.json, "--json")
-    _check_out(args.trace, "--trace")
+    check_output_file(args.json, "--json")
+    check_output_file(args.trace, "--trace")
     from hmamp.deploy.runtime import OnnxPolicy
 
     policy = OnnxPolicy(args.policy)
@@ -133,10 +95,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--ip", help="the Gen3's address (kortex; default 192.168.1.10)")
     p.add_argument("--username", default="admin", help="Kortex user (kortex)")
     p.add_argument("--password", default="admin", help="Kortex password (kortex)")
-    p.add_argument("--nail", nargs=2, type=_finite("--nail"), metavar=("X", "Y"),
+    p.add_argument("--nail", nargs=2, type=finite_float("--nail"), metavar=("X", "Y"),
                    help="nail position in the robot base frame, m (kortex: required; sim: every trial)")
     p.add_argument("--dry-run", action="store_true", help="run everything but send nothing to the arm")
-    p.add_argument("--trials", type=_positive_int("--trials"), default=1, help="sim: episodes on fresh nail placements")
+    p.add_argument("--trials", type=positive_int("--trials"), default=1, help="sim: episodes on fresh nail placements")
     p.add_argument("--seed", type=int, default=0, help="sim: seed of the placements and perturbations")
     p.add_argument("--no-perturb", action="store_true", help="sim: nominal physics (1 period latency, no noise)")
     p.add_argument("--speed-fraction", type=_fraction, default=VELOCITY_FRACTION,

@@ -5,21 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from hmamp.cli_args import check_output_file, positive_int
 from hmamp.errors import UserError
-from hmamp.fileio import ensure_writable_dir
-
-
-def _positive(name: str):
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise UserError(f"expected a whole number, got {text!r}", name) from None
-        if v < 1:
-            raise UserError(f"must be at least 1, got {v}", name)
-        return v
-
-    return parse
 
 
 def _metres(text: str) -> float:
@@ -30,19 +17,6 @@ def _metres(text: str) -> float:
     if not (v >= 0 and v < float("inf")):
         raise UserError(f"must be a finite height >= 0 m, got {text}", "--human-from")
     return v
-
-
-def check_output_file(path: str | None, option: str) -> None:
-    """Fail before any work when an output file's folder cannot be created or written."""
-    if path is None:
-        return
-    p = Path(path)
-    if p.is_dir():
-        raise UserError("is a folder, expected a file path", option)
-    try:
-        ensure_writable_dir(p.parent if str(p.parent) else ".")
-    except UserError as e:
-        raise UserError(e.what, f"{option} {path}") from None
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -84,9 +58,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def add_evaluate_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--trials", type=_positive("--trials"), default=100, help="number of nail placements (default 100)")
+    p.add_argument("--trials", type=positive_int("--trials"), default=100, help="number of nail placements (default 100)")
     p.add_argument("--seed", type=int, default=0, help="seed of the placements and the randomization (default 0)")
-    p.add_argument("--envs", type=_positive("--envs"), default=50, help="parallel environments per batch (default 50)")
+    p.add_argument("--envs", type=positive_int("--envs"), default=50, help="parallel environments per batch (default 50)")
     p.add_argument("--clean", action="store_true", help="turn domain randomization and observation noise off")
     p.add_argument("--reference", "--motions", dest="reference", nargs="+", metavar="PATH",
                    help="human clips the Frechet distances are measured against (default: built-in); "
@@ -123,6 +97,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="report", help="report folder (default report/)")
     p.add_argument("--train", action="store_true", help="retrain both learned policies first (cpu preset)")
     p.add_argument("--runs-dir", default="runs/demo", help="where --train writes its runs (default runs/demo)")
-    p.add_argument("--iterations", type=_positive("--iterations"), help="training iterations for --train")
+    p.add_argument("--iterations", type=positive_int("--iterations"), help="training iterations for --train")
     add_evaluate_args(p)
     p.set_defaults(func=cmd_demo, trials=100)
