@@ -61,3 +61,21 @@ def test_without_a_blow_limit_the_episode_goes_on_and_a_pressed_hammer_is_no_sec
     ended = np.array([done for _, done, _ in log]).any(axis=0)
     assert (knocks == 1).all() and not ended.any()  # the head stays on the nail: not armed again
     assert (log[-1][0]["blows"] == 1).all()
+
+
+def test_a_blow_whose_contact_ends_with_its_step_is_over_in_the_next():
+    """The window stays open past the knock step; the next step has no contact from its first
+    substep: the blow is over there (and the episode ends), not left open forever."""
+    import numpy as np
+
+    from hmamp.sim.blows import Blows
+
+    b = Blows(1, np.ones(7), knock_force=20.0, clear_height=0.05, timestep=0.002)
+    force = np.zeros((1, 10, 3))
+    force[0, 5:, 2] = -100.0  # contact from substep 5 to the end of the knock step
+    head, nail = np.array([[0.6, 0.0, 0.1]]), np.array([[0.6, 0.0, 0.1]])
+    first = b.step(force, np.linalg.norm(force, axis=-1), head, nail, np.zeros(1, bool))
+    assert first["knock"][0] and not first["over"][0]
+    second = b.step(np.zeros((1, 10, 3)), np.zeros((1, 10)), head, nail, np.zeros(1, bool))
+    assert second["over"][0] and not second["knock"][0]
+    np.testing.assert_allclose(first["impulse"][0], [0.0, 0.0, -100.0 * 5 * 0.002])

@@ -57,13 +57,14 @@ class Blows:
         idx = np.arange(nsub)[None, :]
         start = np.where(knock, np.argmax(contact, axis=1), 0)  # where the blow's window opens
         self.left = np.where(knock, self.window, self.left)
-        active = (knock | (self.left > 0))[:, None] & (idx >= start[:, None])
+        open_ = knock | (self.left > 0)  # a blow's window is open in this step
+        active = open_[:, None] & (idx >= start[:, None])
         separated = active & ~contact
         first_gap = np.where(separated.any(axis=1), np.argmax(separated, axis=1), nsub)
         window = active & (idx < first_gap[:, None]) & (idx < (start + self.left)[:, None])
         self.left = np.where(first_gap < nsub, 0, np.maximum(self.left - window.sum(axis=1), 0))
         impulse = (force * window[..., None]).sum(axis=1) * self.timestep
-        over = (knock | window.any(axis=1)) & (self.left == 0)
+        over = open_ & (self.left == 0)  # (also when its contact ended exactly at the last step's end)
         self.armed |= (self.left == 0) & (head[:, 2] - nail[:, 2] >= self.clear_height)
         return {"knock": knock, "over": over, "impulse": impulse}
 
