@@ -72,12 +72,16 @@ def prior() -> TrainConfig:
       directions and angles, and the head's place) over 10 frames, the clips played 3x slower;
     * actions are the head's twist (``env.action_mode = "cartesian"``) with exploration noise
       correlated across steps; the goal reward rebalanced as in ``cpu``.
+
+    Measured (docs/EXPERIMENTS.md, 2026-12-16): from the home pose it winds up in 100 % of the
+    trials after 2.5 training minutes, its style-0 control in 0 %; it does not strike yet.
     """
     cfg = TrainConfig(num_iterations=1500, env=EnvConfig(
-        num_envs=128, w_force=200.0, w_distance=0.2, force_scale=FORCE_SCALE, action_mode="cartesian",
+        num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE, action_mode="cartesian",
         force_budget_steps=60, max_blows=0, start_pose_fraction=0.5, start_pose_velocity=True))
     cfg.motion.features, cfg.motion.history, cfg.motion.time_scale = "all", 10, 3.0
-    cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 10.0, 1e-4, 1
+    # w_gp 10 and lr 1e-4 saturated the discriminator within 300 iterations (docs/EXPERIMENTS.md)
+    cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 40.0, 2e-5, 1
     cfg.style_weight = 2.0
     cfg.ppo.init_std, cfg.ppo.noise_correlation, cfg.ppo.learning_rate = 0.5, 0.9, 5e-4
     cfg.ppo.actor_hidden_dims = cfg.ppo.critic_hidden_dims = (256, 128, 64)
