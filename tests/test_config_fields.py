@@ -24,7 +24,7 @@ FIELDS = {
             "max_blows", "clear_height",
             "w_force", "force_scale", "force_budget_steps", "reward_gamma", "w_distance", "w_torque",
             "w_action_rate", "w_termination", "start_pose_fraction", "start_pose_velocity", "start_pose_pitch",
-            "threads"],
+            "threads", "backend"],
     "ppo": ["actor_hidden_dims", "critic_hidden_dims", "activation", "obs_normalization", "init_std", "min_std",
             "max_std", "noise_correlation", "num_learning_epochs", "num_mini_batches", "clip_param", "gamma", "lam",
             "value_loss_coef", "entropy_coef", "learning_rate", "critic_learning_rate", "max_grad_norm",

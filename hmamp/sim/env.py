@@ -60,6 +60,15 @@ FAILURE_CONTACTS = ("self", "table", "block")  # the arm on its base; arm or ham
 KEYPOINT_ROLES = ("pivot", "elbow", "wrist", "grasp", "handle", "mid", "head")
 
 
+def make_backend(cfg: EnvConfig, model) -> PhysicsBackend:
+    """The physics ``cfg.backend`` names, for ``cfg.num_envs`` copies of ``model``."""
+    if cfg.backend == "warp":
+        from hmamp.sim.warp_backend import WarpBackend
+
+        return WarpBackend(model, cfg.num_envs)
+    return MujocoBackend(model, cfg.num_envs, cfg.threads)
+
+
 class HammerEnv:
     """Batched hammering environments with per-env auto-reset. Arrays are float32 numpy."""
 
@@ -71,7 +80,7 @@ class HammerEnv:
         model.opt.timestep = cfg.timestep
         self.model = model
         self.num_envs = n = cfg.num_envs
-        self.backend = backend or MujocoBackend(model, n, cfg.threads)
+        self.backend = backend or make_backend(cfg, model)
         self.action_dim = 6 if cfg.action_mode == "cartesian" else 7
         self.obs_layout = obs_layout(self.action_dim)
         self.obs_dim = sum(s for _, s in self.obs_layout)

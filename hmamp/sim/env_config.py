@@ -60,7 +60,10 @@ class EnvConfig:
             whole to the speed limits): starts in mid-swing.
         start_pose_pitch: the hammer's pitch in those poses: "clip" as the reference holds it,
             "level" face down (only the head's place from the reference).
-        threads: MuJoCo threads (0: one per CPU core).
+        threads: MuJoCo threads (0: one per CPU core), CPU backend.
+        backend: the physics: "cpu" (MuJoCo, per-env models, ``mujoco.rollout``) or "warp"
+            (MuJoCo Warp, all envs as worlds of one model on Warp's preferred device, a GPU
+            where there is one; :mod:`hmamp.sim.warp_backend`).
     """
 
     num_envs: int = 64
@@ -98,6 +101,7 @@ class EnvConfig:
     start_pose_velocity: bool = False
     start_pose_pitch: str = "clip"
     threads: int = 0
+    backend: str = "cpu"
 
 
 def check_config(cfg: EnvConfig) -> EnvConfig:
@@ -118,6 +122,7 @@ def check_config(cfg: EnvConfig) -> EnvConfig:
         (0.0 <= cfg.start_pose_fraction <= 1.0, "env.start_pose_fraction", "must be in [0, 1]"),
         (cfg.start_pose_pitch in ("clip", "level"), "env.start_pose_pitch", "must be 'clip' or 'level'"),
         (cfg.threads >= 0, "env.threads", "must be >= 0"),
+        (cfg.backend in ("cpu", "warp"), "env.backend", "must be 'cpu' or 'warp'"),
     ]
     for ok, where, what in checks:
         if not ok:
