@@ -1,0 +1,117 @@
+"""Parity of the MuJoCo Warp backend (on Warp's CPU device) with the CPU MuJoCo backend.
+
+The same scripted strike and the same random-action episode run on both: knock or not and the
+failures must be identical, peak force, impulse and nail depth within 10 %, and the joint
+trajectories close until the first contact. The first run compiles Warp's kernels (about 70 s
+on 2 cores; Warp caches them, later runs take seconds).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hmamp.errors import UserError
+from hmamp.sim.env import EnvConfig, HammerEnv, make_backend
+from hmamp.sim.env_config import check_config
+from hmamp.sim.scene import load_model
+from hmamp.sim.scripted import scripted_strike_actions
+
+NAILS = np.array([[0.6, 0.0], [0.52, 0.12]])
+
+
+@pytest.fixture(scope="module")
+def warp_cpu():
+    wp = pytest.importorskip("warp", reason="warp-lang is not installed (make install installs it)")
+    try:
+        wp.init()
+        wp.get_device("cpu")
+    except Exception as e:  # pragma: no cover - only where Warp cannot start
+        pytest.skip(f"Warp's CPU device cannot start: {e}")
+    return wp
+
+
+def make_env(backend: str, **kw) -> HammerEnv:
+    cfg = check_config(EnvConfig(num_envs=2, threads=2, obs_noise=False, **kw))
+    if backend == "cpu":
+        return HammerEnv(cfg, seed=0)
+    from hmamp.sim.warp_backend import WarpBackend
+
+    model = load_model()
+    model.opt.timestep = cfg.timestep
+    return HammerEnv(cfg, seed=0, backend=WarpBackend(model, cfg.num_envs, device="cpu"))
+
+
+def episode(env: HammerEnv, actions: np.ndarray) -> dict:
+    """Run ``actions`` (T, 2, 7) until both envs are done; per env: peak force (N), impulse
+    (N*s, 3), deepest nail depth (m), knocked, failed, first step with head-nail force, and the
+    joint positions (T, 2, 7) rad."""
+    n = env.num_envs
+    out = {"peak": np.zeros(n), "impulse": np.zeros((n, 3)), "depth": np.zeros(n), "knock": np.zeros(n, bool),
+           "failure": np.zeros(n, bool), "first_contact": np.full(n, len(actions)), "q": []}
+    done = np.zeros(n, bool)
+    for t, a in enumerate(actions):
+        _, _, term, trunc, info = env.step(a)
+        s, live = info["signals"], ~done
+        out["q"].append(np.where(live[:, None], env.backend.qpos[:, :7], np.nan))
+        out["peak"][live] = np.maximum(out["peak"][live], s["peak_force"][live])
+        out["depth"][live] = np.maximum(out["depth"][live], s["nail_depth"][live])
+        out["impulse"][live] += s["impulse"][live]
+        out["knock"][live] |= info["knock"][live]
+        out["failure"][live] |= info["failure"][live]
+        touched = live & ((s["peak_force"] > 0) | info["failure"]) & (out["first_contact"] == len(actions))
+        out["first_contact"][touched] = t
+        done |= term | trunc
+        if done.all():
+            break
+    out["q"] = np.array(out["q"])
+    return out
+
+
+def assert_parity(c: dict, w: dict, q_tol: float) -> None:
+    np.testing.assert_array_equal(c["knock"], w["knock"])
+    np.testing.assert_array_equal(c["failure"], w["failure"])
+    np.testing.assert_allclose(w["peak"], c["peak"], rtol=0.10)
+    np.testing.assert_allclose(w["depth"], c["depth"], rtol=0.10)
+    np.testing.assert_allclose(np.linalg.norm(w["impulse"], axis=1), np.linalg.norm(c["impulse"], axis=1), rtol=0.10)
+    for i in range(len(c["knock"])):
+        until = min(c["first_contact"][i], w["first_contact"][i])
+        assert until > 0
+        dq = np.abs(c["q"][:until, i] - w["q"][:until, i]).max()
+        assert dq < q_tol, f"env {i}: joints differ by {dq:.2e} rad before the contact at step {until}"
+
+
+def test_scripted_strike_parity(warp_cpu):
+    res = {}
+    for backend in ("cpu", "warp"):
+        env = make_env(backend, randomize=False)
+        env.reset(nail_xy=NAILS)
+        res[backend] = episode(env, scripted_strike_actions(env, speed=0.3))
+        env.close()
+    c, w = res["cpu"], res["warp"]
+    assert c["knock"].all() and not c["failure"].any()  # the strike drives both nails on the CPU ...
+    assert (c["peak"] > 100).all() and (c["depth"] > 0).all()
+    np.testing.assert_array_equal(c["first_contact"], w["first_contact"])  # ... and touches at the same step
+    assert_parity(c, w, q_tol=1e-4)
+
+
+def test_random_episode_parity(warp_cpu):
+    """Random actions, each held for 25 steps (0.5 s, long enough to swing the arm into the table), with
+    per-episode friction and PD-gain randomisation (the same draws on both backends)."""
+    actions = np.repeat(np.random.default_rng(1).uniform(-2, 2, (4, 2, 7)), 25, axis=0)[:80].astype(np.float32)
+    res = {}
+    for backend in ("cpu", "warp"):
+        env = make_env(backend, randomize=True)
+        env.reset(seed=5, nail_xy=NAILS)
+        res[backend] = episode(env, actions)
+        env.close()
+    assert res["cpu"]["failure"].tolist() == [True, False]  # env 0 hits something at step 78, env 1 nothing
+    assert_parity(res["cpu"], res["warp"], q_tol=1e-3)
+
+
+def test_backend_choice_is_checked():
+    from hmamp.sim.backend import MujocoBackend
+
+    assert isinstance(make_backend(EnvConfig(num_envs=1), load_model()), MujocoBackend)  # the default
+    with pytest.raises(UserError, match="env.backend"):
+        check_config(EnvConfig(backend="gpu"))
