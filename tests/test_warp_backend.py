@@ -8,6 +8,8 @@ on 2 cores; Warp caches them, later runs take seconds).
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -115,3 +117,17 @@ def test_backend_choice_is_checked():
     assert isinstance(make_backend(EnvConfig(num_envs=1), load_model()), MujocoBackend)  # the default
     with pytest.raises(UserError, match="env.backend"):
         check_config(EnvConfig(backend="gpu"))
+
+
+def test_bench_warp_beside_cpu(warp_cpu, tmp_path, capsys):
+    from hmamp.cli import main
+
+    out = tmp_path / "b.json"
+    assert main(["bench", "sim", "--backend", "warp", "--envs", "2", "--seconds", "0.4", "--threads", "1",
+                 "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert res["warp_env_steps_per_s"] > 0 and res["cpu_env_steps_per_s"] > 0 and res["warp_device"]
+    assert res["warp_over_cpu"] == pytest.approx(res["warp_env_steps_per_s"] / res["cpu_env_steps_per_s"], rel=1e-2)
+    with pytest.raises(SystemExit) as e:
+        main(["bench", "sim", "--backend", "gpu"])
+    assert e.value.code == 2 and "hmamp: error:" in capsys.readouterr().err

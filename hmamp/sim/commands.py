@@ -57,7 +57,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from hmamp.fileio import write_json
     from hmamp.sim.bench import bench_sim
 
-    res = bench_sim(args.envs, args.seconds, args.threads)
+    res = bench_sim(args.envs, args.seconds, args.threads, backend=args.backend)
     print(json.dumps(res, indent=2))
     if args.json:
         write_json(args.json, res)
@@ -80,5 +80,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--envs", type=_positive(int), default=64)
     b.add_argument("--seconds", type=_positive(float), default=20.0, help="total measuring time (half each)")
     b.add_argument("--threads", type=int, default=0, help="0: one per CPU core")
+    b.add_argument("--backend", choices=("cpu", "warp"), default="cpu",
+                   help="cpu: the env beside raw mujoco.rollout; warp: the env on MuJoCo Warp beside the CPU backend")
     b.add_argument("--json", help="write the figures to this JSON file")
     b.set_defaults(func=cmd_bench)
