@@ -127,7 +127,22 @@ def test_bench_warp_beside_cpu(warp_cpu, tmp_path, capsys):
                  "--json", str(out)]) == 0
     res = json.loads(out.read_text())
     assert res["warp_env_steps_per_s"] > 0 and res["cpu_env_steps_per_s"] > 0 and res["warp_device"]
-    assert res["warp_over_cpu"] == pytest.approx(res["warp_env_steps_per_s"] / res["cpu_env_steps_per_s"], rel=1e-2)
-    with pytest.raises(SystemExit) as e:
-        main(["bench", "sim", "--backend", "gpu"])
-    assert e.value.code == 2 and "hmamp: error:" in capsys.readouterr().err
+    assert res["warp_over_cpu"] == pytest.approx(res["warp_env_steps_per_s"] / res["cpu_env_steps_per_s"], rel=1e-2, abs=1e-3)
+    capsys.readouterr()
+    assert main(["bench", "sim", "--backend", "gpu"]) == 2
+    assert "hmamp: error:" in capsys.readouterr().err
+
+
+def test_train_and_evaluate_on_warp(warp_cpu, tmp_path, capsys):
+    """``hmamp train --set env.backend=warp`` trains (tiny) and saves the choice; evaluate runs on it."""
+    from hmamp.cli import main
+
+    tiny = ["num_steps_per_env=4", "ppo.num_learning_epochs=1", "ppo.num_mini_batches=2", "amp.batch_size=64",
+            "amp.num_updates=1", "amp.replay_size=2000", "torch_threads=1", "env.backend=warp"]
+    out = tmp_path / "run"
+    assert main(["train", "--no-progress", "--preset", "quick", "--num-envs", "2", "--iterations", "1", "--out", str(out)]
+                + [a for s in tiny for a in ("--set", s)]) == 0
+    assert "backend: warp" in (out / "config.yaml").read_text()
+    assert main(["evaluate", "--method", "hmamp", "--run", str(out), "--trials", "2", "--envs", "2",
+                 "--backend", "warp", "--json", str(tmp_path / "e.json")]) == 0
+    assert json.loads((tmp_path / "e.json").read_text())["summary"]

@@ -25,7 +25,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     check_output_file(args.json, "--json")
     check_output_file(args.csv, "--csv")
-    env_cfg = ev.eval_env_config(min(args.envs, args.trials), args.clean)
+    env_cfg = ev.eval_env_config(min(args.envs, args.trials), args.clean, args.backend)
     controller, source, env_cfg = ev.setup_controller(args.method, env_cfg, args.run, args.policy)
     humans = ev.human_head_paths(args.reference, args.human_from)
     angles = ev.human_angle_paths(args.reference, args.human_from)
@@ -62,6 +62,8 @@ def add_evaluate_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the placements and the randomization (default 0)")
     p.add_argument("--envs", type=positive_int("--envs"), default=50, help="parallel environments per batch (default 50)")
     p.add_argument("--clean", action="store_true", help="turn domain randomization and observation noise off")
+    p.add_argument("--backend", choices=("cpu", "warp"), default="cpu",
+                   help="physics: cpu (MuJoCo, the default) or warp (MuJoCo Warp, a GPU where there is one)")
     p.add_argument("--reference", "--motions", dest="reference", nargs="+", metavar="PATH",
                    help="human clips the Frechet distances are measured against (default: built-in); "
                         "give clips not used in training for a held-out figure")

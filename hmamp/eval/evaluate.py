@@ -165,12 +165,12 @@ def setup_controller(method: str, env_cfg, run: str | None = None, policy: str |
     return controller, source, env_cfg
 
 
-def eval_env_config(num_envs: int, clean: bool):
+def eval_env_config(num_envs: int, clean: bool, backend: str = "cpu"):
     """The evaluation env: the default :class:`EnvConfig` (randomisation and observation noise on
-    as in training), or with both off when ``clean``."""
+    as in training), or with both off when ``clean``; physics on ``backend`` ("cpu" or "warp")."""
     from hmamp.sim.env import EnvConfig
 
-    cfg = dataclasses.replace(EnvConfig(), num_envs=num_envs)
+    cfg = dataclasses.replace(EnvConfig(), num_envs=num_envs, backend=backend)
     if clean:
         cfg = dataclasses.replace(cfg, randomize=False, obs_noise=False)
     return cfg
