@@ -146,3 +146,19 @@ def test_train_and_evaluate_on_warp(warp_cpu, tmp_path, capsys):
     assert main(["evaluate", "--method", "hmamp", "--run", str(out), "--trials", "2", "--envs", "2",
                  "--backend", "warp", "--json", str(tmp_path / "e.json")]) == 0
     assert json.loads((tmp_path / "e.json").read_text())["summary"]
+
+
+def test_diverging_world_resets_alone(warp_cpu):
+    cfg = check_config(EnvConfig(num_envs=3, obs_noise=False))
+    from hmamp.sim.warp_backend import WarpBackend
+
+    env = HammerEnv(cfg, seed=0, backend=WarpBackend(load_model(), 3, device="cpu"))
+    for _ in range(3):
+        env.step(np.zeros((3, 7), np.float32))
+    be = env.backend
+    be.set_state([1], be.qpos[[1]], np.full((1, be.nv), 1e9), be.act[[1]])  # blow up world 1
+    _, rew, term, trunc, info = env.step(np.zeros((3, 7), np.float32))
+    assert info["diverged"] == 1 and trunc[1] and not trunc[0] and not trunc[2] and rew[1] == 0.0
+    assert env.episode_step.tolist() == [4, 0, 4]
+    _, _, _, trunc, info = env.step(np.zeros((3, 7), np.float32))
+    assert info["diverged"] == 0 and np.isfinite(be.qvel).all() and np.isfinite(be.sensordata).all()

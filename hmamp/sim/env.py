@@ -1,4 +1,6 @@
-"""``HammerEnv``: N Kinova Gen3 arms with a hammer, one nail each, stepped together on CPU MuJoCo.
+"""``HammerEnv``: N Kinova Gen3 arms with a hammer, one nail each, stepped together on CPU MuJoCo
+(``EnvConfig.backend="cpu"``) or as the worlds of one MuJoCo Warp model (``"warp"``,
+:mod:`hmamp.sim.warp_backend`).
 
 Control (SPEC 5): the policy's action ``a`` (N, 7) gives joint targets
 ``q_des = default + 0.5 * a`` (clipped to the joint ranges); with ``action_mode="cartesian"`` ``a`` (N, 6) is the head's twist, which moves the reference at the
