@@ -162,3 +162,17 @@ def test_diverging_world_resets_alone(warp_cpu):
     assert env.episode_step.tolist() == [4, 0, 4]
     _, _, _, trunc, info = env.step(np.zeros((3, 7), np.float32))
     assert info["diverged"] == 0 and np.isfinite(be.qvel).all() and np.isfinite(be.sensordata).all()
+
+
+def test_a_world_that_runs_out_of_constraint_rows_counts_as_diverged(warp_cpu):
+    """With room for 4 rows per world (the nail's friction takes one), the strike's head-nail
+    contact (4 rows) overflows: that world is reported diverged and reset, the other is not."""
+    from hmamp.sim.warp_backend import WarpBackend
+
+    cfg = check_config(EnvConfig(num_envs=2, obs_noise=False, randomize=False))
+    env = HammerEnv(cfg, seed=0, backend=WarpBackend(load_model(), 2, device="cpu", njmax=4))
+    env.reset(nail_xy=NAILS)
+    for t, a in enumerate(scripted_strike_actions(env, speed=0.3)[:78]):  # env 0 touches at step 77
+        _, _, _, trunc, info = env.step(a)
+        assert info["diverged"] == (1 if t == 77 else 0), t
+    assert trunc.tolist() == [True, False] and env.episode_step.tolist() == [0, 78]

@@ -18,6 +18,9 @@ Differences from :class:`hmamp.sim.backend.MujocoBackend` (same scene, same MJCF
 * A diverged world is not reset by the engine (MuJoCo CPU resets it and rollout stops); here
   a world with non-finite or |qvel| > 1e3 state is reported as diverged, as on the CPU.
 * The Newton solver's warm start is cleared for a world whose state is set.
+* Warp allocates contacts and constraint rows up front (``nconmax`` per world, ``njmax`` rows
+  per world); a world that overflows them loses constraints, so it is reported as diverged
+  (``Data.overflow``) and the env resets it. MuJoCo CPU grows its arena instead.
 * Warp kernels compile on first use (about 70 s on a 2-core CPU for this scene) and are cached
   in Warp's kernel cache (``~/.cache/warp`` or ``$WARP_CACHE_PATH``).
 """
@@ -32,6 +35,8 @@ from hmamp.errors import UserError
 from hmamp.sim.backend import PhysicsBackend
 
 BATCHED_FIELDS = ("actuator_gainprm", "actuator_biasprm", "geom_friction")
+NJMAX = 128  # constraint rows per world: 4 per pyramidal contact, the nail's friction and limit
+NCONMAX = 48  # contacts per world (mujoco_warp's default guess for this scene)
 MAX_QVEL = 1e3  # rad/s or m/s: beyond it a world counts as diverged (as in MujocoBackend)
 
 
@@ -54,7 +59,8 @@ class WarpBackend(PhysicsBackend):
 
     threads = 0  # Warp schedules its own CPU threads / GPU blocks (bench reports it)
 
-    def __init__(self, model: mujoco.MjModel, num_envs: int, device: str | None = None) -> None:
+    def __init__(self, model: mujoco.MjModel, num_envs: int, device: str | None = None,
+                 njmax: int = NJMAX, nconmax: int = NCONMAX) -> None:
         wp, mjw = import_warp()
         self._wp, self._mjw = wp, mjw
         self.device = wp.get_device(device) if device else wp.get_preferred_device()
@@ -67,7 +73,10 @@ class WarpBackend(PhysicsBackend):
         mujoco.mj_forward(model, data)
         with wp.ScopedDevice(self.device):
             self.m = mjw.put_model(model, batch_sizes={f: n for f in BATCHED_FIELDS})
-            self.d = mjw.put_data(model, data, nworld=n)
+            self.d = mjw.put_data(model, data, nworld=n, nconmax=nconmax, njmax=njmax)
+        # constraints lost: the state that follows is not MuJoCo's (solver iteration limits are not)
+        of = mjw.OverflowType
+        self._lost = int(of.NEFC | of.NJMAX_NNZ | of.BROADPHASE | of.NARROWPHASE | of.CCD)
         self._mocap = {int(b): int(model.body_mocapid[b]) for b in np.flatnonzero(model.body_mocapid >= 0)}
         self._buf_sens = None
         self._buf_qvel = None
@@ -106,6 +115,7 @@ class WarpBackend(PhysicsBackend):
         self._update(self.d.qvel, env_ids, qvel)
         self._update(self.d.act, env_ids, act)
         self._update(self.d.qacc_warmstart, env_ids, 0.0)
+        self._update(self.d.overflow, env_ids, 0)
 
     def set_act(self, env_ids, act) -> None:
         self._update(self.d.act, env_ids, act)
@@ -151,6 +161,7 @@ class WarpBackend(PhysicsBackend):
         qvel = self._buf_qvel.numpy().transpose(1, 0, 2).astype(np.float64)
         state = np.concatenate([self.d.qpos.numpy(), self.d.qvel.numpy(), self.d.act.numpy()], axis=1)
         diverged = ~np.isfinite(state).all(axis=1) | ~np.isfinite(sens).all(axis=(1, 2))
+        diverged |= (self.d.overflow.numpy() & self._lost) != 0
         diverged |= np.abs(np.nan_to_num(state[:, self.nq:self.nq + self.nv], nan=np.inf)).max(axis=1) > MAX_QVEL
         return sens, qvel, diverged
 
