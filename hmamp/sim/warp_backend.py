@@ -57,7 +57,7 @@ class WarpBackend(PhysicsBackend):
     """``num_envs`` worlds of ``model`` on a Warp device (``device=None``: Warp's preferred one,
     a GPU where there is one, else the CPU)."""
 
-    threads = 0  # Warp schedules its own CPU threads / GPU blocks (bench reports it)
+    threads = 0  # no MuJoCo threads: Warp runs each kernel on its device (one core on the CPU device)
 
     def __init__(self, model: mujoco.MjModel, num_envs: int, device: str | None = None,
                  njmax: int = NJMAX, nconmax: int = NCONMAX) -> None:
