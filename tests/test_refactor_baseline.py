@@ -2,8 +2,9 @@
 (tests/data/quick_baseline.json): a refactor must not change what the learner computes.
 
 Recorded before the learning package was split up (commit a32e488); the split (961ece7) matched
-it. Re-recorded once since, on purpose, when learning was corrected (time-outs no longer
-bootstrapped, the force term paid once per blow, the clip tracker in the strike-plane frame):
+it. Re-recorded since, on purpose, when learning was corrected (time-outs no longer
+bootstrapped, the force term paid once per blow, the clip tracker in the strike-plane frame),
+and when a blow whose contact ends with its step was made to end the episode (f898c70):
 ``python tests/test_refactor_baseline.py`` writes the file anew; do that only for a change that
 is meant to change the numbers, and say so in its commit."""
 
