@@ -34,18 +34,13 @@ def test_encoder_observation_matches_the_env():
         env.step(rng.uniform(-1, 1, (3, 6)).astype(np.float32))
 
 
-@pytest.mark.parametrize("mode", ["cartesian", "absolute", "relative"])
+@pytest.mark.parametrize("mode", ["cartesian", "absolute"])
 def test_action_map_matches_the_env(meta, mode):
     from hmamp.deploy.actions import ActionMap
 
-    from hmamp.errors import UserError
-
-    try:
-        env = HammerEnv(EnvConfig(num_envs=2, threads=1, action_mode=mode), seed=1)
-    except (UserError, TypeError, ValueError):
-        pytest.skip(f"this HammerEnv has no {mode!r} action mode")
+    env = HammerEnv(EnvConfig(num_envs=2, threads=1, action_mode=mode), seed=1)
     env.reset(seed=1)
-    side = {**meta, "action": {**meta["action"], "mode": mode, "relative_scale": getattr(env.cfg, "relative_scale", None)}}
+    side = {**meta, "action": {**meta["action"], "mode": mode}}
     amap = ActionMap(side, env.model)
     rng = np.random.default_rng(1)
     q_ref, v_ref = env._q_ref[0].copy(), env._v_ref[0].copy()

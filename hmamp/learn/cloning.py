@@ -7,7 +7,7 @@ PPO alone does not find the human swing in minutes: the straight strike is found
 rise of 25 consistent steps away from the nail before the strike is too rare a draw of the
 exploration noise for the style reward to pull the policy onto it. So before the first
 iteration the arm tracks the reference clips' hammer-head paths (relative to each episode's
-nail, slowed down as the discriminator's reference, ``amp.time_scale``) with a Cartesian
+nail, slowed down as the discriminator's reference, ``motion.time_scale``) with a Cartesian
 velocity controller, and the actor is fitted to those actions; ``BCAnchor`` keeps fitting it
 to them during PPO (measured: with no anchor HMAMP and its style-0 ablation both lost the
 swing within 10 minutes; with a weak one the style reward keeps it and the ablation drops it).
