@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg.num_iterations = 10**9  # the budget is wall time
     validate(cfg)
     reference = args.reference or args.motions
-    humans = (ev.human_head_paths(reference, args.human_from), ev.human_angle_paths(reference, args.human_from))
+    humans = ev.human_reference(reference, args.human_from)
     out = Path(args.out)
     report: dict = {"preset": args.preset, "overrides": args.set, "baseline": args.baseline,
                     "baseline_overrides": args.baseline_set,

@@ -168,9 +168,9 @@ def test_report_video_of_a_strike(dppcp_eval, tmp_path):
 
 
 def test_human_paths_from_an_upswing_height():
-    from hmamp.eval.evaluate import human_head_paths
+    from hmamp.eval.evaluate import human_reference
 
-    whole, cut = human_head_paths(None), human_head_paths(None, 0.2)
+    whole, cut = human_reference(None)[0], human_reference(None, 0.2)[0]
     for w, c in zip(whole, cut):
         assert len(c) < len(w) and np.allclose(c, w[len(w) - len(c):])  # the same path, its start dropped
         assert c[0, 2] >= 0.2 > w[0, 2]  # m above the strike point

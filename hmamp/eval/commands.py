@@ -27,8 +27,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     check_output_file(args.csv, "--csv")
     env_cfg = ev.eval_env_config(min(args.envs, args.trials), args.clean, args.backend)
     controller, source, env_cfg = ev.setup_controller(args.method, env_cfg, args.run, args.policy)
-    humans = ev.human_head_paths(args.reference, args.human_from)
-    angles = ev.human_angle_paths(args.reference, args.human_from)
+    humans, angles = ev.human_reference(args.reference, args.human_from)
     placements = ev.nail_placements(env_cfg, args.trials, args.seed)
     trials = ev.run_trials(controller, env_cfg, placements, args.seed, humans, desc=f"evaluate {args.method}",
                            human_angles=angles)

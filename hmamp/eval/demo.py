@@ -56,8 +56,7 @@ def run_demo(args: argparse.Namespace) -> int:
         runs = train_runs(Path(args.runs_dir), args.iterations)
     else:
         runs = {m: ev.DATA_DIR / "runs" / m for m in LEARNED}
-    humans = ev.human_head_paths(args.reference, args.human_from)
-    angles = ev.human_angle_paths(args.reference, args.human_from)
+    humans, angles = ev.human_reference(args.reference, args.human_from)
     docs, notes = [], []
     for method in (*LEARNED, "dppcp"):
         policy = None

@@ -183,21 +183,15 @@ def nail_placements(env_cfg, n: int, seed: int) -> np.ndarray:
     return np.stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)], axis=1)
 
 
-def human_head_paths(paths: Sequence[str | Path] | None, upswing_height: float = 0.0) -> list[np.ndarray]:
-    """The human clips' head paths to the strike (strike-plane frame, relative to the strike point),
+def human_reference(paths: Sequence[str | Path] | None, upswing_height: float = 0.0) -> tuple[list, list]:
+    """The human clips' head paths to the strike (strike-plane frame, relative to the strike point,
+    m) and their 9 arm and tool angles (rad, :meth:`hmamp.motion.clip.Clip.angle_path_to_strike`),
     each from where its wind-up first reaches ``upswing_height`` m (0: from the clip's first frame;
-    see :meth:`hmamp.motion.clip.Clip.from_upswing_height`)."""
+    :meth:`hmamp.motion.clip.Clip.from_upswing_height`), from one reading of the clips."""
     from hmamp.motion.clip import reference_clips
 
-    return [c.head_path_to_strike() for c in reference_clips(paths or [], upswing_height)]
-
-
-def human_angle_paths(paths: Sequence[str | Path] | None, upswing_height: float = 0.0) -> list[np.ndarray]:
-    """The human clips' 9 arm and tool angles (rad) from where the wind-up first reaches
-    ``upswing_height`` m to the strike (:meth:`hmamp.motion.clip.Clip.angle_path_to_strike`)."""
-    from hmamp.motion.clip import reference_clips
-
-    return [c.angle_path_to_strike() for c in reference_clips(paths or [], upswing_height)]
+    clips = reference_clips(paths or [], upswing_height)
+    return [c.head_path_to_strike() for c in clips], [c.angle_path_to_strike() for c in clips]
 
 
 def robot_angle_path(keypoints: np.ndarray, stop: int, rotation: np.ndarray) -> np.ndarray:
@@ -228,7 +222,7 @@ def run_trials(
     human_angles: Sequence[np.ndarray] = (),
 ) -> list[Trial]:
     """Play one episode per placement, ``env_cfg.num_envs`` at a time; the metrics of each
-    (the arm-angle Frechet distance against ``human_angles``, :func:`human_angle_paths`)."""
+    (the arm-angle Frechet distance against ``human_angles``, :func:`human_reference`)."""
     from hmamp.sim.env import HammerEnv
 
     n_env = int(env_cfg.num_envs)

@@ -252,7 +252,8 @@ class HammerEnv:
         peak_force = fmag.max(axis=1)
         impulse = force.sum(axis=1) * dt
         tau = sens[:, :, self._s_tau]
-        energy = np.abs(tau * qvel[:, :, :7]).sum(axis=(1, 2)) * dt
+        power = tau * qvel[:, :, :7]  # W per joint and substep
+        energy = np.abs(power).sum(axis=(1, 2)) * dt
         peak_qvel = np.abs(qvel[:, :, :7]).max(axis=1)
         contacts = (sens[:, :, self._s_fail] > 0).any(axis=1)  # (N, 3) in FAILURE_CONTACTS order
         failed_contact = contacts.any(axis=1)
@@ -310,7 +311,7 @@ class HammerEnv:
                 "force_trace": fmag.astype(np.float32),  # (N, nsub) |F| at every physics substep, N
                 "energy": energy.astype(np.float32),
                 # sum_i integral tau_i omega_i dt: the work the arm gets back while lowering counts against it
-                "energy_signed": ((tau * qvel[:, :, :7]).sum(axis=(1, 2)) * dt).astype(np.float32),
+                "energy_signed": (power.sum(axis=(1, 2)) * dt).astype(np.float32),
                 "impact_speed": impact_speed.astype(np.float32),  # m/s, head speed as it first touched the nail
                 "impact_qvel_fraction": impact_qvel.astype(np.float32),  # |qd_i| / limit_i at that instant
                 "torque": tau.mean(axis=1).astype(np.float32),
