@@ -182,8 +182,11 @@ def trial_metrics(
     ``target (3,)`` the nail head; ``control_dt`` s.
     """
     span = contact_span(signals["peak_force"], contact_threshold)
-    blow = signals.get("blow_impulse", signals["impulse"])
-    blow_span = None if span is None else (span[0], len(blow)) if "blow_impulse" in signals else span
+    if "blow_impulse" in signals:  # the env's blow window: nothing outside the blow is in it
+        blow = signals["blow_impulse"]
+        blow_span = None if span is None else (span[0], len(blow))
+    else:  # a trace without it (the deploy loop's): the first contact episode
+        blow, blow_span = signals["impulse"], span
     imp = knock_impulse(blow, blow_span)
     energy = arm_energy(signals["energy"], span)
     signed = arm_energy(signals["energy_signed"], span) if "energy_signed" in signals else float("nan")
