@@ -79,3 +79,25 @@ def test_a_blow_whose_contact_ends_with_its_step_is_over_in_the_next():
     second = b.step(np.zeros((1, 10, 3)), np.zeros((1, 10)), head, nail, np.zeros(1, bool))
     assert second["over"][0] and not second["knock"][0]
     np.testing.assert_allclose(first["impulse"][0], [0.0, 0.0, -100.0 * 5 * 0.002])
+
+
+def test_an_episode_its_blows_end_is_paid_the_rest_of_its_time_at_its_last_distance_term():
+    env, log = strike()
+    g, limit = env.cfg.reward_gamma, env.cfg.episode_steps
+    ended = np.array([done for _, done, _ in log])
+    for i in range(2):
+        last = ended[:, i].argmax()
+        rests = np.array([info["rest"][i] for info, _, _ in log])
+        assert (rests[:last] == 0).all()  # nothing before the end
+        left = limit - (last + 1)
+        assert np.isclose(rests[last], sum(g**k for k in range(1, left + 1)))
+        assert left > 20 and rests[last] > 10  # a knock well inside the time limit forgoes a lot
+        info = log[last][0]
+        dist = np.linalg.norm(info["keypoints"][i, 6] - info["target"][i])
+        expected = env.cfg.w_distance * (1 - np.tanh(dist)) * (1 + rests[last])
+        assert np.isclose(info["reward_terms"]["distance"][i], expected, rtol=1e-5)
+
+
+def test_an_episode_that_runs_on_after_its_blows_forgoes_nothing():
+    _, log = strike(max_blows=0, steps=30)
+    assert all((info["rest"] == 0).all() for info, _, _ in log)

@@ -267,7 +267,7 @@ def _knock_in_env0_at_step4(runner: AMPRunner, budget: float = 1.0) -> torch.Ten
     r_s = torch.tensor([[0.2, 0.5], [0.6, 0.5]])
     ended = np.array([[False, False], [True, False]])
     info = [({"knock": ended[t], "knock_budget": np.full(2, budget)}, ended[t]) for t in range(2)]
-    return runner.style._knock_payouts(r_s, info, beta=0.4)
+    return runner.style._end_payouts(r_s, info, beta=0.4)
 
 
 def test_style_payout_knock_pays_the_whole_episode_style_at_the_knock_only():
@@ -286,6 +286,18 @@ def test_style_payout_knock_pays_the_whole_episode_style_at_the_knock_only():
     assert budget == pytest.approx(g**-3)
     torch.testing.assert_close(_knock_in_env0_at_step4(budgeted, budget)[1, 0], torch.tensor(payout * g**-3),
                                rtol=1e-5, atol=1e-6)
+
+
+def test_style_payout_step_pays_an_episode_its_blows_end_the_rest_at_its_mean_style():
+    """A knock that ends the episode must not cost the style reward its remaining steps would earn."""
+    runner = make_runner(config_io.override(tiny_config(0.4, num_envs=2), ["env.episode_steps=10"]), progress=False)
+    runner.style.restart()
+    r_s = torch.tensor([[0.2, 0.5], [0.6, 0.5]])
+    ended = np.array([[False, False], [True, False]])
+    rest = np.array([[0.0, 0.0], [7.5, 0.0]])  # env 0 ends by its blows at step 2 and forgoes 7.5 steps
+    info = [({"knock": ended[t], "rest": rest[t]}, ended[t]) for t in range(2)]
+    expected = torch.tensor([[0.0, 0.0], [0.4 * 0.4 * 7.5, 0.0]])  # beta * mean(0.2, 0.6) * rest
+    torch.testing.assert_close(runner.style._end_payouts(r_s, info, beta=0.4), expected)
 
 
 def test_recorded_windows_carry_their_episode_start_padding():

@@ -7,7 +7,9 @@ whole rollout; the runner adds it to PPO's stored rewards in one place.
 
 Payouts (``TrainConfig.style_payout``):
 
-* ``"step"`` (SPEC 3): ``beta_s * r_s`` every step;
+* ``"step"`` (SPEC 3): ``beta_s * r_s`` every step; an episode that its blows end (the env's
+  ``info["rest"]``, discounted steps it forgoes) is paid the rest at its mean ``r_s`` so far, so
+  that ending the episode with a knock costs no style reward;
 * ``"knock"``: ``r_s`` is judged every step but paid only at a knock, as
   ``beta_s * m * sum_{k<L} gamma^k`` (``m`` the episode's mean ``r_s``, ``L`` its step limit),
   times the env's strike time budget (:meth:`hmamp.sim.env.HammerEnv.knock_budget`, as the force
@@ -64,7 +66,7 @@ class StyleReward:
         )
         self.history: torch.Tensor | None = None  # (N, H + 1, F): each env's last frames
         self.windows: torch.Tensor | None = None  # (T, N, H + 1, F): this rollout's transitions
-        self._style_sum = torch.zeros(num_envs)  # r_s so far in each episode ("knock" payout)
+        self._style_sum = torch.zeros(num_envs)  # r_s so far in each episode (the end payouts)
         self._style_count = torch.zeros(num_envs)
 
     def sample_reference(self, n: int, pad: torch.Tensor | None = None) -> torch.Tensor:
@@ -120,14 +122,15 @@ class StyleReward:
         paid = torch.zeros_like(judged) if cfg.style_payout == "knock" else judged
         beta = cfg.style_weight
         reward = (scale * beta * paid.reshape(-1).to(self.device)).reshape(steps, n, 1)
-        if cfg.style_payout == "knock":
-            reward = reward + scale * self._knock_payouts(judged, steps_info, beta).unsqueeze(-1).to(self.device)
+        reward = reward + scale * self._end_payouts(judged, steps_info, beta).unsqueeze(-1).to(self.device)
         stats = {"reward/style": float(paid.mean()), "amp/style_judged": float(judged.mean()),
                  "amp/D_policy_rollout": float(d.mean()), "amp/style_weight": beta}
         return reward, paid, stats
 
-    def _knock_payouts(self, r_s: torch.Tensor, steps_info: list[tuple[dict, np.ndarray]], beta: float) -> torch.Tensor:
-        """(T, N): at each knock, ``beta * m * budget * sum_{k<L} gamma^k`` (module docstring)."""
+    def _end_payouts(self, r_s: torch.Tensor, steps_info: list[tuple[dict, np.ndarray]], beta: float) -> torch.Tensor:
+        """(T, N): what is paid at the episode's mean style ``m`` so far (module docstring): at
+        each knock ``beta * m * budget * sum_{k<L} gamma^k`` ("knock"), at an end by the blows
+        ``beta * m * rest`` ("step")."""
         gamma, steps_limit = self.cfg.ppo.gamma, self.cfg.env.episode_steps
         whole_episode = (1.0 - gamma**steps_limit) / (1.0 - gamma)
         out = torch.zeros_like(r_s)
@@ -135,9 +138,12 @@ class StyleReward:
             self._style_sum += r_s[t]
             self._style_count += 1
             mean = self._style_sum / self._style_count
-            knock = torch.from_numpy(info["knock"])
-            budget = torch.from_numpy(np.asarray(info["knock_budget"])).float()
-            out[t] = knock * beta * mean * budget * whole_episode
+            if self.cfg.style_payout == "knock":
+                knock = torch.from_numpy(info["knock"])
+                budget = torch.from_numpy(np.asarray(info["knock_budget"])).float()
+                out[t] = knock * beta * mean * budget * whole_episode
+            else:
+                out[t] = beta * mean * torch.from_numpy(np.asarray(info["rest"])).float()
             ended = torch.from_numpy(done)
             self._style_sum[ended] = 0.0
             self._style_count[ended] = 0.0

@@ -276,10 +276,11 @@ class HammerEnv:
 
         dist = np.linalg.norm(head - nail, axis=1)
         budget = self.knock_budget(self._step - 1)
+        rest = self.rest_of_episode(self._step) * (blows_done & ~failure)
         terms = {
             # paid once per blow, in the step its force first passes knock_force
             "force": cfg.w_force * np.minimum(peak_force / cfg.force_scale, 1.0) * budget * blow["knock"],
-            "distance": cfg.w_distance * (1.0 - np.tanh(dist)),
+            "distance": cfg.w_distance * (1.0 - np.tanh(dist)) * (1.0 + rest),
             "torque": -cfg.w_torque * (tau.mean(axis=1) ** 2).sum(axis=1),
             "action_rate": -cfg.w_action_rate * ((a - self._prev_action) ** 2).sum(axis=1),
             "termination": -cfg.w_termination * failure.astype(np.float64),
@@ -298,6 +299,7 @@ class HammerEnv:
             "knock": blow["knock"],  # a blow's force first passed knock_force in this step (it pays)
             "blows": self.blows.count.copy(),  # blows counted in the episode so far
             "knock_budget": budget,  # what a knock in this step is worth, relative to one at step 0
+            "rest": rest,  # discounted steps that an episode ended by its blows in this step forgoes
             "success": success,
             "failure": failure,
             # which contact ended a failed episode (several can in one step)
@@ -335,6 +337,14 @@ class HammerEnv:
             self._reset_envs(ids)
         obs = self._observe()
         return obs, reward.astype(np.float32), terminated, truncated, info
+
+    def rest_of_episode(self, step: np.ndarray) -> np.ndarray:
+        """``sum_{k=1}^{L - step} reward_gamma**k``: the discounted steps an episode that ends after
+        ``step`` control steps (of its limit L) forgoes. An episode ended by its blows is paid its
+        last step's distance term for them, as if the head stayed on the nail: a knock must not
+        cost the per-step rewards it ends (AMP's strike task pays the hit for the whole episode)."""
+        g, left = self.cfg.reward_gamma, np.maximum(self.cfg.episode_steps - np.asarray(step), 0)
+        return g * (1.0 - g**left) / (1.0 - g) if g < 1.0 else left.astype(np.float64)
 
     def knock_budget(self, step: np.ndarray) -> np.ndarray:
         """The strike time budget's factor ``reward_gamma**-min(step, force_budget_steps)`` for a
