@@ -1,6 +1,6 @@
 """Where a training iteration's time goes (not a test): median seconds per phase and the ratio.
 
-    python benchmarks/bench_iteration.py [--preset cpu] [--iterations 40] [--set KEY=VALUE ...] [--json PATH]
+    python benchmarks/bench_iteration.py [--preset clone] [--iterations 40] [--set KEY=VALUE ...] [--json PATH]
 
 Runs ``--iterations`` training iterations of a preset (after ``--warmup`` untimed ones) on the
 published clips and prints the median seconds of each phase of an iteration: ``env.step``, the
@@ -27,7 +27,7 @@ MOTIONS = Path(__file__).resolve().parents[2] / "shared/datasets/hammer_motions"
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--preset", default="cpu")
+    p.add_argument("--preset", default="clone")
     p.add_argument("--motions", nargs="+", default=[str(MOTIONS)])
     p.add_argument("--iterations", type=int, default=40)
     p.add_argument("--warmup", type=int, default=5)

@@ -1,6 +1,6 @@
 """Time-to-skill benchmark (not a test): wall-clock minutes of training until a human-like knock.
 
-Trains a preset (default ``cpu``) on the published clips and, every ``--eval-minutes`` of training
+Trains a preset (default ``clone``) on the published clips and, every ``--eval-minutes`` of training
 wall time, evaluates the deterministic policy on ``--trials`` fresh random nail positions (the
 training environment settings: randomization, observation noise, speed limits). The skill is
 reached when, over those trials,
@@ -110,7 +110,7 @@ def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, tria
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--preset", default="cpu")
+    p.add_argument("--preset", default="clone")
     p.add_argument("--motions", nargs="+", default=[str(MOTIONS)], help="clips to train on")
     p.add_argument("--reference", nargs="+", help="clips the Frechet distances are measured against (default: --motions; "
                                                   "a clip left out of --motions gives the held-out figure)")

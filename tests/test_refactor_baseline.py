@@ -31,7 +31,7 @@ def recipes():
     # paid at the knock, head features, a critic rate of its own, reference starts
     clone = preset("quick")
     clone.torch_threads = 1
-    clone.env = dataclasses.replace(preset("cpu").env, num_envs=16, threads=1, start_pose_fraction=0.5)
+    clone.env = dataclasses.replace(preset("clone").env, num_envs=16, threads=1, start_pose_fraction=0.5)
     m = clone.motion
     m.features, m.history, m.upswing_height, m.time_scale = "head", 40, 0.275, 3.0
     clone.amp.grad_penalty, clone.amp.learning_rate, clone.amp.num_updates = 40.0, 2e-5, 1

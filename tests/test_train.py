@@ -48,12 +48,12 @@ def train(args: list[str]) -> int:
 
 
 def test_presets_and_strict_overrides(tmp_path):
-    for name in ("quick", "paper"):  # the paper's networks (cpu: half as wide, for the CPU's sake)
+    for name in ("quick", "paper"):  # the paper's networks (prior, clone: half as wide, for the CPU's sake)
         cfg = preset(name)
         assert cfg.ppo.actor_hidden_dims == (512, 256, 128) and cfg.amp.hidden_dims == (1024, 512)
-    assert preset("cpu").ppo.critic_hidden_dims == (256, 128, 64) and preset("cpu").amp.hidden_dims == (512, 256)
+    assert preset("clone").ppo.critic_hidden_dims == (256, 128, 64) and preset("clone").amp.hidden_dims == (512, 256)
     assert preset("paper").env.num_envs == 2048 and preset("paper").amp.grad_penalty == 10.0
-    cfg = config_io.override(preset("cpu"), ["amp.learning_rate=5e-5", "ppo.num_mini_batches=2"])
+    cfg = config_io.override(preset("clone"), ["amp.learning_rate=5e-5", "ppo.num_mini_batches=2"])
     assert cfg.amp.learning_rate == 5e-5 and cfg.ppo.num_mini_batches == 2
     config_io.save(cfg, tmp_path / "config.yaml")
     assert config_io.load(TrainConfig, tmp_path / "config.yaml") == cfg
@@ -84,18 +84,18 @@ def test_reward_mixing_and_rl_noamp_has_no_discriminator():
 
 
 def test_rl_noamp_removes_every_use_of_the_clips_and_nothing_else():
-    cpu = config_io.override(preset("cpu"), ["env.start_pose_fraction=0.5"])
-    base = rl_noamp(cpu)
+    clone = config_io.override(preset("clone"), ["env.start_pose_fraction=0.5"])
+    base = rl_noamp(clone)
     assert base.style_weight == 0 and base.bc.steps == 0 and base.bc.anchor_steps == 0
     assert base.env.start_pose_fraction == 0
     # the clone is gone, so the actor starts from scratch and explores as a fresh learner
     assert (base.ppo.init_std, base.ppo.learning_rate) == (SCRATCH_INIT_STD, SCRATCH_LEARNING_RATE)
-    assert base.num_iterations == max(cpu.num_iterations, SCRATCH_ITERATIONS)
-    assert cpu.bc.steps > 0 and cpu.style_weight > 0  # the preset itself is left alone
-    same = dataclasses.replace(base, style_weight=cpu.style_weight, bc=cpu.bc, env=cpu.env, num_iterations=cpu.num_iterations,
-                               ppo=dataclasses.replace(base.ppo, init_std=cpu.ppo.init_std,
-                                                       learning_rate=cpu.ppo.learning_rate))
-    assert same == cpu
+    assert base.num_iterations == max(clone.num_iterations, SCRATCH_ITERATIONS)
+    assert clone.bc.steps > 0 and clone.style_weight > 0  # the preset itself is left alone
+    same = dataclasses.replace(base, style_weight=clone.style_weight, bc=clone.bc, env=clone.env, num_iterations=clone.num_iterations,
+                               ppo=dataclasses.replace(base.ppo, init_std=clone.ppo.init_std,
+                                                       learning_rate=clone.ppo.learning_rate))
+    assert same == clone
     # a recipe without a clone (the paper's) loses its style reward only
     assert rl_noamp(preset("paper")) == dataclasses.replace(preset("paper"), style_weight=0.0)
 

@@ -3,7 +3,7 @@
 Offline and CPU-only. The learned methods use the run folders shipped in ``hmamp/data/runs``
 (``hmamp/`` and ``rl-noamp/``: the exported ``policy.pt``, the run's ``config.yaml``,
 ``metrics.csv`` for the training curves and ``PROVENANCE.md`` with the command and commit that
-made them). ``--train`` first retrains both with ``hmamp train`` (the ``cpu`` preset on the
+made them). ``--train`` first retrains both with ``hmamp train`` (the ``clone`` preset on the
 built-in clip; RL-noAMP is ``--method rl-noamp``, the preset without the clips) into ``--runs-dir``.
 """
 
@@ -29,14 +29,14 @@ def evaluate_method(method: str, args: argparse.Namespace, humans, angles, polic
 
 
 def train_runs(runs_dir: Path, iterations: int | None) -> dict[str, Path]:
-    """Retrain both learned methods (``cpu`` preset, built-in clip) into ``runs_dir/<method>``."""
+    """Retrain both learned methods (``clone`` preset, built-in clip) into ``runs_dir/<method>``."""
     from hmamp.learn.config import rl_noamp
     from hmamp.learn.presets import preset
     from hmamp.learn.train import start_run
 
     runs = {}
     for method in LEARNED:
-        cfg = preset("cpu") if method == "hmamp" else rl_noamp(preset("cpu"))
+        cfg = preset("clone") if method == "hmamp" else rl_noamp(preset("clone"))
         if iterations is not None:
             cfg.num_iterations = iterations
         out = runs_dir / method

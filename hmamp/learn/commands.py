@@ -23,8 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train a policy with AMP + PPO", epilog=EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        description="Train a hammering policy: task reward + human-style reward (AMP), PPO.")
-    p.add_argument("--preset", default=None, choices=["quick", "cpu", "prior", "paper"],
-                   help="starting configuration (default: cpu)")
+    p.add_argument("--preset", default=None, choices=["quick", "clone", "prior", "paper"],
+                   help="starting configuration (default: clone, the clone accelerator, beyond the paper; "
+                        "prior: the clips only through the style reward, as in the paper; work in progress)")
     p.add_argument("--method", choices=["hmamp", "rl-noamp"],
                    help="hmamp (default), or the RL-noAMP baseline: the preset without any use of the clips "
                         "(no style reward, no clone, no reference starts; hmamp.learn.config.rl_noamp)")
@@ -61,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
             raise UserError("no run to resume here (config.yaml missing)", args.out)
         runner = resume_run(args.out, args.iterations, progress=not args.no_progress)
     else:
-        cfg = preset(args.preset or "cpu")
+        cfg = preset(args.preset or "clone")
         if args.method == "rl-noamp":
             if args.style_weight:
                 raise UserError("RL-noAMP has no style reward; leave --style-weight out", "--style-weight")

@@ -3,7 +3,7 @@
 Every run saves its full :class:`TrainConfig` as ``config.yaml``; any field can be overridden
 from the command line with ``--set a.b=value`` (``hmamp.config.override``). Every field is
 documented in its class's ``Attributes`` (``tests/test_config_fields.py`` holds the list); the
-presets ``quick``, ``cpu`` and ``paper`` are in :mod:`hmamp.learn.presets`.
+presets (``quick``, ``clone``, ``prior``, ``paper``) are in :mod:`hmamp.learn.presets`.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""The training presets: ``quick`` (smoke tests), ``cpu`` (the tuned CPU recipe), ``paper``."""
+"""The training presets: ``quick`` (smoke tests), ``clone`` (the default: the clone accelerator,
+beyond the paper), ``prior`` (the motion prior alone, as in the paper), ``paper`` (the authors' scale)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ from hmamp.errors import UserError
 from hmamp.learn.config import TrainConfig
 from hmamp.sim.env import EnvConfig
 
-FORCE_SCALE = 500.0  # N, F_d of the cpu recipe (SPEC: 100 N, which every knock saturates)
+FORCE_SCALE = 500.0  # N, F_d of the CPU recipes (SPEC: 100 N, which every knock saturates)
 
 
 def quick() -> TrainConfig:
@@ -19,8 +20,9 @@ def quick() -> TrainConfig:
     return cfg
 
 
-def cpu() -> TrainConfig:
-    """The tuned CPU recipe (measured in the time-to-skill benchmark). Versus the paper:
+def clone() -> TrainConfig:
+    """The clone accelerator: beyond the paper, the clips also reach the policy as actions to
+    imitate (``hmamp train --preset clone``). Versus the paper:
 
     * the actor starts as a clone of the reference clips (``bc.steps``, :mod:`hmamp.learn.cloning`):
       a Cartesian tracker follows the clips' head paths from the home pose and the actor is
@@ -71,7 +73,7 @@ def prior() -> TrainConfig:
     * the discriminator judges the arm and the tool (all 17 ``amp_features``: segment and tool
       directions and angles, and the head's place) over 10 frames, the clips played 3x slower;
     * actions are the head's twist (``env.action_mode = "cartesian"``) with exploration noise
-      correlated across steps; the goal reward rebalanced as in ``cpu``.
+      correlated across steps; the goal reward rebalanced as in ``clone``.
 
     Measured (docs/EXPERIMENTS.md, 2026-12-16): from the home pose it winds up in 100 % of the
     trials after 2.5 training minutes, its style-0 control in 0 %; it does not strike yet.
@@ -102,11 +104,11 @@ def paper() -> TrainConfig:
     return cfg
 
 
-PRESETS = {"quick": quick, "cpu": cpu, "prior": prior, "paper": paper}
+PRESETS = {"quick": quick, "clone": clone, "prior": prior, "paper": paper}
 
 
 def preset(name: str) -> TrainConfig:
-    """A fresh :class:`TrainConfig` of preset ``name`` (``quick``, ``cpu`` or ``paper``)."""
+    """A fresh :class:`TrainConfig` of preset ``name`` (a key of :data:`PRESETS`)."""
     if name not in PRESETS:
         raise UserError(f"unknown preset {name!r}, choose from {', '.join(PRESETS)}", "--preset")
     return PRESETS[name]()
