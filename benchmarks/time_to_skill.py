@@ -33,6 +33,7 @@ import numpy as np
 from hmamp import config as config_io
 from hmamp.errors import UserError
 from hmamp.eval import evaluate as ev
+from hmamp.eval.commands import ARM_START_HEIGHT
 from hmamp.eval.metrics import BACKSWING_RISE, frechet_floor
 from hmamp.fileio import write_json
 from hmamp.learn.config import rl_noamp, validate
@@ -121,8 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--baseline", choices=["rl-noamp", "no-style"], default="rl-noamp",
                    help="rl-noamp: the recipe without the clips (no style, no clone); no-style: style weight 0 only")
     p.add_argument("--baseline-frechet", type=float, help="RL-noAMP mean Frechet (m); skips training the baseline")
-    p.add_argument("--human-from", type=float, default=0.0, metavar="M",
-                   help="human head paths from M m up their wind-up (hmamp evaluate --human-from; default 0)")
+    p.add_argument("--human-from", type=float, default=ARM_START_HEIGHT, metavar="M",
+                   help=f"human head paths from M m up their wind-up (hmamp evaluate --human-from; default {ARM_START_HEIGHT})")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config overrides (both runs)")
     p.add_argument("--baseline-set", action="append", default=[], metavar="KEY=VALUE",
                    help="overrides for the baseline run only (e.g. ppo.init_std=0.3)")

@@ -194,3 +194,14 @@ def test_a_policy_is_evaluated_with_the_action_mapping_it_was_trained_with(tmp_p
     controller = PolicyController(load_policy_file(tmp_path / "p.pt", OBS_LAYOUT))
     cfg = with_policy_actions(EnvConfig(num_envs=3), controller)
     assert (cfg.action_mode, cfg.head_speed, cfg.num_envs) == ("cartesian", 0.7, 3)
+
+
+def test_the_default_human_from_is_where_the_arm_starts():
+    """Fréchet distances compare the robot's path with the human's from the same height."""
+    from hmamp.eval.commands import ARM_START_HEIGHT
+    from hmamp.sim.env import EnvConfig, HammerEnv
+
+    env = HammerEnv(EnvConfig(num_envs=1, randomize=False, obs_noise=False, threads=1))
+    env.reset()
+    height = env.keypoints()[0, 6, 2] - env.targets()[0, 2]
+    assert abs(height - ARM_START_HEIGHT) < 1e-3

@@ -8,6 +8,9 @@ from pathlib import Path
 from hmamp.cli_args import check_output_file, positive_int
 from hmamp.errors import UserError
 
+# m: the Gen3 home pose holds the hammer head this high above the nail head (a test checks it)
+ARM_START_HEIGHT = 0.275
+
 
 def _metres(text: str) -> float:
     try:
@@ -66,9 +69,10 @@ def add_evaluate_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--reference", "--motions", dest="reference", nargs="+", metavar="PATH",
                    help="human clips the Frechet distances are measured against (default: built-in); "
                         "give clips not used in training for a held-out figure")
-    p.add_argument("--human-from", type=_metres, default=0.0, metavar="M",
+    p.add_argument("--human-from", type=_metres, default=ARM_START_HEIGHT, metavar="M",
                    help="compare with the human head paths from where the wind-up first reaches M metres above the "
-                        "strike point (default 0: the whole clips; the arm starts 0.275 m above the nail)")
+                        f"strike point (default {ARM_START_HEIGHT}: where the arm starts; 0: the whole clips, "
+                        "which start on the nail)")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
