@@ -20,6 +20,8 @@ import torch
 import torch.nn as nn
 from rsl_rl.modules import MLP, EmpiricalNormalization
 
+from hmamp.learn import distributed
+
 
 def style_reward(d: torch.Tensor, gamma_d: float = 0.25) -> torch.Tensor:
     """Style reward ``max(0, 1 - gamma_d (D - 1)^2)`` from discriminator outputs ``d`` (any shape)."""
@@ -171,6 +173,8 @@ class AMP:
             frame, and without the same on the reference side that padding alone marks them as
             the policy's, so the style reward of an episode's first ``H`` steps is low whatever
             the arm does.
+        ranks: the training processes; the gradients are averaged over them
+            (:mod:`hmamp.learn.distributed`), each rank drawing its own batches.
     """
 
     def __init__(
@@ -191,6 +195,7 @@ class AMP:
         gamma_d: float = 0.25,
         device: str = "cpu",
         pad_reference: bool = False,
+        ranks: distributed.Ranks = distributed.SINGLE,
     ) -> None:
         self.input_dim = window_frames * feature_dim
         self.sample_reference = sample_reference
@@ -205,6 +210,7 @@ class AMP:
         self.gamma_d = gamma_d
         self.device = device
         self.pad_reference = pad_reference
+        self.ranks = ranks
 
     @torch.no_grad()
     def style_reward(self, windows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -226,12 +232,7 @@ class AMP:
         for _ in range(self.num_updates):
             pol, pad = self.replay.sample(self.batch_size, return_pad=True)
             ref = self.sample_reference(self.batch_size, pad) if self.pad_reference else self.sample_reference(self.batch_size)
-            ref = ref.reshape(self.batch_size, -1).to(self.device, torch.float32)
-            terms = disc_loss(self.disc, ref, pol, self.grad_penalty)
-            self.optimizer.zero_grad()
-            terms.total.backward()
-            self.optimizer.step()
-            self.disc.update_normalization(ref, pol)
+            terms = self.train_step(ref.reshape(self.batch_size, -1).to(self.device, torch.float32), pol)
             for key, value in (
                 ("disc_loss", terms.total.detach()),
                 ("disc_loss_ref", terms.ref),
@@ -242,6 +243,17 @@ class AMP:
             ):
                 sums[key] += float(value)
         return {k: v / self.num_updates for k, v in sums.items()}
+
+    def train_step(self, ref: torch.Tensor, policy: torch.Tensor) -> DiscLoss:
+        """One gradient step on flattened reference and policy windows (n, input_dim); then the
+        normaliser takes both batches."""
+        terms = disc_loss(self.disc, ref, policy, self.grad_penalty)
+        self.optimizer.zero_grad()
+        terms.total.backward()
+        distributed.average_gradients(self.disc.parameters(), self.ranks)
+        self.optimizer.step()
+        self.disc.update_normalization(ref, policy)
+        return terms
 
     def state_dict(self) -> dict:
         return {"disc": self.disc.state_dict(), "optimizer": self.optimizer.state_dict()}

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
+from hmamp.learn import distributed
 from hmamp.learn.config import CloningConfig
 from hmamp.motion.dataset import clip_features
 from hmamp.motion.features import strike_plane_rotation
@@ -125,14 +126,19 @@ def demonstrations(env: HammerEnv, tracker: ClipTracker, episodes: int, seed: in
 class BCAnchor:
     """After each PPO update, ``steps`` Adam steps of the behaviour-cloning loss on the
     demonstrations (DAPG-style, Rajeswaran et al., 2018): PPO improves the strike while the
-    actor stays near the clips' swing instead of drifting off it."""
+    actor stays near the clips' swing instead of drifting off it.
+
+    Across processes (``ranks``) each rank draws its own batches (give each its own ``seed``) and
+    the gradients are averaged: one step on a K times larger batch, and the actor stays the same
+    on every rank."""
 
     def __init__(self, actor, obs: np.ndarray, actions: np.ndarray, steps: int, learning_rate: float,
-                 batch_size: int = 1024, seed: int = 0) -> None:
+                 batch_size: int = 1024, seed: int = 0, ranks: distributed.Ranks = distributed.SINGLE) -> None:
         self.actor, self.steps, self.batch_size = actor, int(steps), int(batch_size)
         self.x, self.y = torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(actions)
         params = [p for name, p in actor.named_parameters() if "std" not in name]
         self.opt = torch.optim.Adam(params, lr=learning_rate)
+        self.params, self.ranks = params, ranks
         self.generator = torch.Generator().manual_seed(seed)
 
     def step(self, learning_rate: float | None = None) -> float:
@@ -147,6 +153,7 @@ class BCAnchor:
             loss = torch.nn.functional.mse_loss(mean, self.y[idx])
             self.opt.zero_grad()
             loss.backward()
+            distributed.average_gradients(self.params, self.ranks)
             self.opt.step()
         return float(loss.detach())
 

@@ -16,6 +16,7 @@ EPILOG = """examples:
   hmamp train --style-weight 0 --out runs/no_style        # ablation: the clone, but no style reward
   hmamp train --out runs/hmamp --resume                  # continue after a crash or kill
   hmamp train --set amp.grad_penalty=10 --set ppo.num_mini_batches=2 --out runs/x
+  torchrun --nproc_per_node 2 -m hmamp train --out runs/ddp   # 2 processes, gradients averaged
 """
 
 
@@ -46,6 +47,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hmamp.learn import distributed
+
+    try:
+        return train(args)
+    finally:
+        distributed.close()
+
+
+def train(args: argparse.Namespace) -> int:
+    """``hmamp train``; under torchrun every process runs it, rank 0 writes and prints."""
     from hmamp.learn.config import rl_noamp
     from hmamp.learn.presets import preset
     from hmamp.learn.train import resume_run, start_run
@@ -83,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
         runner = start_run(cfg, args.out, progress=not args.no_progress)
     last = runner.learn()
     success = last.get("episode/success")
-    print(f"trained {runner.iteration} iterations, {runner.total_steps} env steps in {runner.elapsed_s:.0f} s"
-          + (f", success {success:.2f}" if success is not None else "") + f"; policy: {Path(args.out) / 'policy.pt'}")
+    if runner.ranks.is_main:
+        print(f"trained {runner.iteration} iterations, {runner.total_steps} env steps in {runner.elapsed_s:.0f} s"
+              + (f", success {success:.2f}" if success is not None else "") + f"; policy: {Path(args.out) / 'policy.pt'}")
     return 0

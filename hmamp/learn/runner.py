@@ -11,6 +11,11 @@ Per iteration (SPEC 4):
 
 The runner is handed a built env and the loaded clips (:func:`hmamp.learn.train.make_runner`
 builds both from a config). With ``style_weight = 0`` there is no discriminator at all.
+
+Across processes (``ranks``, :mod:`hmamp.learn.distributed`) every rank runs this loop on its
+own envs; the updates average the gradients, the logged scalars are the ranks' means, and only
+rank 0 writes the run folder (checkpoints, which hold every rank's random streams, metrics, the
+policy).
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ from tensordict import TensorDict
 
 from hmamp import config as config_io
 from hmamp.errors import UserError
-from hmamp.learn import cloning
+from hmamp.learn import cloning, distributed
 from hmamp.learn.checkpoint import layout_list, load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from hmamp.learn.config import TrainConfig
 from hmamp.learn.logger import EpisodeStats, RunLogger
@@ -48,21 +53,24 @@ class AMPRunner:
         clips: the loaded reference clips.  device: torch device of the networks.
         out_dir: run folder for logs and checkpoints; ``None`` writes nothing.
         progress: show a progress bar in :meth:`learn`.
+        ranks: the training processes; ``out_dir`` and ``progress`` count on rank 0 only.
     """
 
     def __init__(self, cfg: TrainConfig, env: HammerEnv, clips: list, device: str = "cpu",
-                 out_dir: str | Path | None = None, progress: bool = True) -> None:
-        self.cfg, self.env, self.clips, self.device = cfg, env, clips, device
-        self.out_dir = Path(out_dir) if out_dir is not None else None
-        self.progress = progress
+                 out_dir: str | Path | None = None, progress: bool = True,
+                 ranks: distributed.Ranks = distributed.SINGLE) -> None:
+        self.cfg, self.env, self.clips, self.device, self.ranks = cfg, env, clips, device, ranks
+        self.out_dir = Path(out_dir) if out_dir is not None and ranks.is_main else None
+        self.progress = progress and ranks.is_main
         self.num_envs = env.num_envs
         self.obs_layout = tuple((str(n), int(s)) for n, s in env.obs_layout)
         self.reward_scale = float(cfg.env.control_dt) if cfg.reward_dt_scale else 1.0
         self.obs = self._obs(env.reset())
-        self.alg = HammerPPO(cfg.ppo, self.obs, env.action_dim, self.num_envs, cfg.num_steps_per_env, device)
+        self.alg = HammerPPO(cfg.ppo, self.obs, env.action_dim, self.num_envs, cfg.num_steps_per_env, device, ranks)
         if cfg.init_from:
             self._init_from(cfg.init_from)
-        self.style = StyleReward(cfg, clips, self.num_envs, device) if cfg.style_weight > 0 else None
+        self.style = StyleReward(cfg, clips, self.num_envs, device, ranks) if cfg.style_weight > 0 else None
+        self.broadcast()
         if self.style is not None:
             self.style.reset(np.ones(self.num_envs, bool), env.keypoints(), env.targets())
         self.episodes = EpisodeStats(self.num_envs)
@@ -74,6 +82,12 @@ class AMPRunner:
         self._anchor: cloning.BCAnchor | None = None
         self._logger: RunLogger | None = None
         self._torch_threads = torch.get_num_threads()
+
+    def broadcast(self) -> None:
+        """Rank 0's actor, critic and discriminator (with their normalisers) to every rank."""
+        if self.ranks.enabled:
+            self.alg.broadcast_parameters()
+            distributed.broadcast([self.style.amp.disc] if self.style is not None else [], self.ranks)
 
     def _init_from(self, path: str) -> None:
         """Start the actor and critic from the checkpoint at ``path`` (same observation layout)."""
@@ -159,7 +173,8 @@ class AMPRunner:
             if self._anchor is None:
                 demos = self.demonstrations()
                 self._anchor = cloning.BCAnchor(self.alg.actor, demos.obs, demos.actions, bc.anchor_steps,
-                                                bc.anchor_learning_rate, seed=self.cfg.seed)
+                                                bc.anchor_learning_rate, seed=self.cfg.seed + self.ranks.rank,
+                                                ranks=self.ranks)
             out["bc/anchor_loss"] = self._anchor.step(bc.anchor_learning_rate)
             out["bc/anchor_learning_rate"] = bc.anchor_learning_rate
         t2 = time.perf_counter()
@@ -177,6 +192,7 @@ class AMPRunner:
         warm = {}
         if self.iteration == 0 and self.cfg.bc.steps > 0:
             warm = cloning.warm_start(self.alg.actor, self.demonstrations(), self.cfg.bc, self.cfg.seed)
+            self.broadcast()  # the same clone on every rank already, unless a GPU's sums differ
         stats = self.collect()
         stats.update(warm)
         t1 = time.perf_counter()
@@ -184,11 +200,12 @@ class AMPRunner:
         dt = time.perf_counter() - t0
         steps = self.num_envs * self.cfg.num_steps_per_env
         self.iteration += 1
-        self.total_steps += steps
+        self.total_steps += steps * self.ranks.world_size
         self.elapsed_s += dt
         stats.update({"time/collect_s": t1 - t0, "time/iteration_s": dt, "perf/steps_per_s": steps / dt,
                       "perf/env_steps_per_s": steps / max(stats["time/env_s"], 1e-9)})
         stats.update(self.episodes.means())
+        stats = distributed.mean_stats(stats, self.ranks)
         stats.update({"iteration": self.iteration, "env_steps": self.total_steps, "wall_s": self.elapsed_s})
         return stats
 
@@ -242,6 +259,8 @@ class AMPRunner:
             "rng": rng_state(),
             "env_rng": self.env.rng.bit_generator.state,
         }
+        if self.ranks.enabled:  # every rank's streams ("rng" stays rank 0's)
+            state["rank_rng"] = distributed.gather({"rng": state["rng"], "env_rng": state["env_rng"]}, self.ranks)
         return state
 
     def load_state_dict(self, state: dict[str, Any], where: str = "checkpoint") -> None:
@@ -257,17 +276,31 @@ class AMPRunner:
         self.iteration = int(state["iteration"])
         self.total_steps = int(state["total_steps"])
         self.elapsed_s = float(state["elapsed_s"])
-        set_rng_state(state["rng"])
-        if "env_rng" in state:
-            self.env.rng.bit_generator.state = state["env_rng"]
+        streams = state.get("rank_rng")
+        if self.ranks.enabled and streams is not None and len(streams) == self.ranks.world_size:
+            mine = streams[self.ranks.rank]
+        elif self.ranks.is_main:
+            mine = state
+        else:  # saved by another number of processes: this rank keeps its fresh seed + rank streams
+            mine = {}
+        if "rng" in mine:
+            set_rng_state(mine["rng"])
+        if "env_rng" in mine:
+            self.env.rng.bit_generator.state = mine["env_rng"]
 
     def save(self, path: str | Path | None = None) -> Path | None:
-        """Write the checkpoint atomically (default: ``<run>/checkpoint.pt``)."""
+        """Write the checkpoint atomically (default: ``<run>/checkpoint.pt``); across processes
+        every rank calls it (their random streams are gathered) and rank 0 writes."""
+        if path is None and self.out_dir is None and not self.ranks.enabled:
+            return None
+        state = self.state_dict()
+        if not self.ranks.is_main:
+            return None
         if path is None:
             if self.out_dir is None:
                 return None
             path = self.out_dir / CHECKPOINT_FILE
-        save_checkpoint(path, self.state_dict())
+        save_checkpoint(path, state)
         return Path(path)
 
     def load(self, path: str | Path) -> None:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from hmamp.learn import distributed
 from hmamp.learn.amp import AMP
 from hmamp.learn.config import AMP_FEATURE_SETS, TrainConfig
 from hmamp.motion.dataset import MotionDataset
@@ -50,9 +51,11 @@ class StyleReward:
         cfg: the run's config (``motion``, ``amp``, ``style_weight``, ``style_payout``, ``ppo.gamma``).
         clips: the loaded reference clips (:func:`hmamp.motion.clip.reference_clips`).
         num_envs: environments.  device: torch device of the discriminator.
+        ranks: the training processes (:mod:`hmamp.learn.distributed`).
     """
 
-    def __init__(self, cfg: TrainConfig, clips: list, num_envs: int, device: str = "cpu") -> None:
+    def __init__(self, cfg: TrainConfig, clips: list, num_envs: int, device: str = "cpu",
+                 ranks: distributed.Ranks = distributed.SINGLE) -> None:
         self.cfg, self.num_envs, self.device = cfg, num_envs, device
         m, a = cfg.motion, cfg.amp
         self.history_len = m.history
@@ -62,7 +65,7 @@ class StyleReward:
         self.amp = AMP(
             m.history + 1, len(self.feature_index), self.sample_reference, a.hidden_dims, a.activation,
             a.normalize_inputs, a.learning_rate, a.weight_decay_trunk, a.weight_decay_head, a.grad_penalty,
-            a.num_updates, a.batch_size, a.replay_size, a.gamma_d, device, a.pad_reference,
+            a.num_updates, a.batch_size, a.replay_size, a.gamma_d, device, a.pad_reference, ranks,
         )
         self.history: torch.Tensor | None = None  # (N, H + 1, F): each env's last frames
         self.windows: torch.Tensor | None = None  # (T, N, H + 1, F): this rollout's transitions

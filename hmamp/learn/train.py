@@ -2,7 +2,8 @@
 
 A run folder holds ``config.yaml`` (the full :class:`TrainConfig`), ``checkpoint.pt`` (atomic),
 TensorBoard events, ``metrics.csv`` (the same scalars, one row per iteration) and, at the end,
-``policy.pt``.
+``policy.pt``. Across processes (torchrun, :mod:`hmamp.learn.distributed`) every rank builds
+its runner from the same config and rank 0 alone writes the folder.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import torch
 from hmamp import config as config_io
 from hmamp.errors import UserError
 from hmamp.fileio import ensure_writable_dir
+from hmamp.learn import distributed
 from hmamp.learn.config import TrainConfig, validate
 from hmamp.learn.logger import METRICS_FILE, MetricsCSV
 from hmamp.learn.runner import CHECKPOINT_FILE, AMPRunner
@@ -43,18 +45,20 @@ def seed_everything(seed: int) -> None:
 
 
 def make_runner(cfg: TrainConfig, out_dir: str | Path | None = None, progress: bool = True) -> AMPRunner:
-    """Validate ``cfg`` (once), load its clips (once), build its env and the runner on them."""
+    """Validate ``cfg`` (once), load its clips (once), build its env and the runner on them;
+    under torchrun this joins the other processes, and rank ``r`` is seeded ``cfg.seed + r``."""
     validate(cfg)
-    device = resolve_device(cfg.device)
+    ranks, device = distributed.setup(resolve_device(cfg.device))
     torch.set_num_threads(cfg.torch_threads or min(os.cpu_count() or 1, 8))
-    seed_everything(cfg.seed)
+    seed = cfg.seed + ranks.rank
+    seed_everything(seed)
     needs_clips = cfg.style_weight > 0 or cfg.bc.steps > 0 or cfg.bc.anchor_steps > 0 or cfg.env.start_pose_fraction > 0
     clips = reference_clips(cfg.motion.clips, cfg.motion.upswing_height) if needs_clips else []
     # the strike's time budget uses exactly PPO's discount
-    env = HammerEnv(dataclasses.replace(cfg.env, reward_gamma=cfg.ppo.gamma), seed=cfg.seed)
+    env = HammerEnv(dataclasses.replace(cfg.env, reward_gamma=cfg.ppo.gamma), seed=seed)
     if cfg.env.start_pose_fraction > 0:  # reference state initialisation from the clips
         env.set_start_poses(motion_start_poses(env.model, env.cfg, clips, cfg.motion.time_scale))
-    return AMPRunner(cfg, env, clips, device, out_dir, progress)
+    return AMPRunner(cfg, env, clips, device, out_dir, progress, ranks)
 
 
 def start_run(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> AMPRunner:
@@ -63,24 +67,30 @@ def start_run(cfg: TrainConfig, out_dir: str | Path, progress: bool = True) -> A
     if (out / CONFIG_FILE).exists() or (out / CHECKPOINT_FILE).exists():
         raise UserError("run folder already holds a run; use --resume or another --out", str(out))
     runner = make_runner(cfg, out, progress)  # bad options fail here, before the folder is made
-    ensure_writable_dir(out)
-    config_io.save(cfg, out / CONFIG_FILE)
+    distributed.barrier(runner.ranks)  # every rank has checked the folder
+    if runner.ranks.is_main:
+        ensure_writable_dir(out)
+        config_io.save(cfg, out / CONFIG_FILE)
     return runner
 
 
 def resume_run(out_dir: str | Path, num_iterations: int | None = None, progress: bool = True) -> AMPRunner:
     """Continue the run in ``out_dir`` from its last checkpoint (or from scratch if none was written)."""
     out = Path(out_dir)
-    for stray in out.glob(f".{CHECKPOINT_FILE}.*.tmp"):  # a checkpoint write cut by a kill
-        stray.unlink()
     cfg = load_config(out / CONFIG_FILE)
     if num_iterations is not None:
         cfg.num_iterations = num_iterations
-        config_io.save(cfg, out / CONFIG_FILE)
     runner = make_runner(cfg, out, progress)
-    if (out / CHECKPOINT_FILE).exists():
+    distributed.barrier(runner.ranks)  # every rank has read the config
+    if runner.ranks.is_main:
+        for stray in out.glob(f".{CHECKPOINT_FILE}.*.tmp"):  # a checkpoint write cut by a kill
+            stray.unlink()
+        if num_iterations is not None:
+            config_io.save(cfg, out / CONFIG_FILE)
+    if (out / CHECKPOINT_FILE).exists():  # every rank loads the one rank 0 wrote
         runner.load(out / CHECKPOINT_FILE)
-    MetricsCSV(out / METRICS_FILE, keep_until=runner.iteration)  # drop rows logged after the checkpoint
+    if runner.ranks.is_main:
+        MetricsCSV(out / METRICS_FILE, keep_until=runner.iteration)  # drop rows logged after the checkpoint
     return runner
 
 
