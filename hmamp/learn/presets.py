@@ -77,7 +77,7 @@ def prior() -> TrainConfig:
 
     Measured (docs/EXPERIMENTS.md, 2026-12-16, seeds 0-3): from the home pose it winds up in
     100 % of the trials after 2.5 training minutes (0.5-0.66 M env steps), its style-0 control in
-    0 % (and knocks in 100 %); it does not strike yet, nor did 21 variants of it.
+    0 % (and knocks in 100 %); it does not strike yet, nor did 25 variants of it.
     """
     cfg = TrainConfig(num_iterations=1500, env=EnvConfig(
         num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE, action_mode="cartesian",
