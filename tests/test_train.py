@@ -288,6 +288,22 @@ def test_style_payout_knock_pays_the_whole_episode_style_at_the_knock_only():
                                rtol=1e-5, atol=1e-6)
 
 
+def test_style_payout_beat_pays_each_step_before_the_beat_only():
+    cfg = config_io.override(tiny_config(0.4, num_envs=2), ["style_payout=beat", "env.strike_after_steps=3"])
+    runner = make_runner(cfg, progress=False)
+    runner.collect()
+    steps = cfg.num_steps_per_env
+    episode_step = np.stack([np.arange(steps), np.arange(steps) + 2], axis=1)  # env 1 two steps later
+    no_end = [({"knock": np.zeros(2, bool), "rest": np.zeros(2)}, np.zeros(2, bool))] * steps
+    _, paid, _ = runner.style.rewards(no_end, episode_step, 1.0)
+    judged, _ = runner.style.amp.style_reward(runner.style.windows.reshape(steps * 2, -1))
+    expected = judged.reshape(steps, 2).cpu() * torch.from_numpy(episode_step < 3)
+    assert (judged.reshape(steps, 2)[3:] > 0).any() and (expected[3:, 0] == 0).all() and (expected[1:, 1] == 0).all()
+    torch.testing.assert_close(paid, expected)
+    with pytest.raises(UserError, match="style_payout"):
+        make_runner(config_io.override(tiny_config(0.4), ["style_payout=beat"]), progress=False)
+
+
 def test_style_payout_step_pays_an_episode_its_blows_end_the_rest_at_its_mean_style():
     """A knock that ends the episode must not cost the style reward its remaining steps would earn."""
     runner = make_runner(config_io.override(tiny_config(0.4, num_envs=2), ["env.episode_steps=10"]), progress=False)

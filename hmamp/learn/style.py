@@ -10,6 +10,10 @@ Payouts (``TrainConfig.style_payout``):
 * ``"step"`` (SPEC 3): ``beta_s * r_s`` every step; an episode that its blows end (the env's
   ``info["rest"]``, discounted steps it forgoes) is paid the rest at its mean ``r_s`` so far, so
   that ending the episode with a knock costs no style reward;
+* ``"beat"``: as ``"step"``, but paid every step only before the beat
+  (``env.strike_after_steps``, before which a knock is a failure); after it only the end by the
+  blows pays (the rest at the episode's mean ``r_s``): the style shapes the wind-up, and holding
+  it past the beat earns nothing;
 * ``"knock"``: ``r_s`` is judged every step but paid only at a knock, as
   ``beta_s * m * sum_{k<L} gamma^k`` (``m`` the episode's mean ``r_s``, ``L`` its step limit),
   times the env's strike time budget (:meth:`hmamp.sim.env.HammerEnv.knock_budget`, as the force
@@ -122,7 +126,12 @@ class StyleReward:
         r_s, d = self.amp.style_reward(flat)
         self.amp.record(flat, torch.from_numpy(episode_padding(episode_step, self.history_len)).reshape(-1))
         judged = r_s.reshape(steps, n).cpu()
-        paid = torch.zeros_like(judged) if cfg.style_payout == "knock" else judged
+        if cfg.style_payout == "knock":
+            paid = torch.zeros_like(judged)
+        elif cfg.style_payout == "beat":
+            paid = judged * torch.from_numpy(episode_step < cfg.env.strike_after_steps)
+        else:
+            paid = judged
         beta = cfg.style_weight
         reward = (scale * beta * paid.reshape(-1).to(self.device)).reshape(steps, n, 1)
         reward = reward + scale * self._end_payouts(judged, steps_info, beta).unsqueeze(-1).to(self.device)
