@@ -101,3 +101,29 @@ def test_an_episode_its_blows_end_is_paid_the_rest_of_its_time_at_its_last_dista
 def test_an_episode_that_runs_on_after_its_blows_forgoes_nothing():
     _, log = strike(max_blows=0, steps=30)
     assert all((info["rest"] == 0).all() for info, _, _ in log)
+
+
+def test_a_knock_before_the_beat_is_a_failure_that_pays_nothing():
+    def run(strike_after: int):
+        """Per env: the step its episode ended, success, failure, force paid, knocks."""
+        cfg = EnvConfig(num_envs=2, threads=1, randomize=False, obs_noise=False, strike_after_steps=strike_after)
+        env = HammerEnv(cfg, seed=0)
+        env.reset(nail_xy=NAILS)
+        end, out = np.full(2, -1), {k: np.zeros(2) for k in ("success", "failure", "force", "knocks")}
+        for t, a in enumerate(scripted_strike_actions(env, speed=0.3)):
+            _, _, term, trunc, info = env.step(a)
+            live = end < 0
+            out["force"] += live * info["reward_terms"]["force"]
+            out["knocks"] += live * info["knock"]
+            for k in ("success", "failure"):
+                out[k] = np.where(live, info[k], out[k])
+            end = np.where(live & (term | trunc), t, end)
+            if (end >= 0).all():
+                return end, out
+        raise AssertionError("the scripted strike did not end both episodes")
+
+    end, on_time = run(0)
+    assert on_time["success"].all() and (on_time["force"] > 0).all() and (on_time["knocks"] == 1).all()
+    _, early = run(int(end.max()) + 5)  # the same strike, now before the beat
+    assert early["failure"].all() and not early["success"].any()
+    assert (early["force"] == 0).all() and (early["knocks"] == 0).all()

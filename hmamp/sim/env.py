@@ -265,6 +265,9 @@ class HammerEnv:
         diverged |= ~np.isfinite(sens).all(axis=(1, 2))
         failure = failed_contact & ~diverged
         blow = self.blows.step(force, fmag, head, nail, failure | diverged)
+        early = blow["knock"] & (self._step < cfg.strike_after_steps)  # before the beat: a failure
+        failure |= early
+        knock = blow["knock"] & ~early
         self._step += 1
         timeout = self._step >= cfg.episode_steps
         blows_done = blow["over"] & (self.blows.count >= cfg.max_blows) if cfg.max_blows > 0 else np.zeros(n, bool)
@@ -272,14 +275,14 @@ class HammerEnv:
         truncated = (timeout | diverged) & ~terminated
         done = terminated | truncated
         # a knock before anything failed: a contact in the blow's trailing step does not undo it
-        success = done & (self.blows.count > 0) & ~diverged
+        success = done & (self.blows.count > 0) & ~diverged & ~early
 
         dist = np.linalg.norm(head - nail, axis=1)
         budget = self.knock_budget(self._step - 1)
         rest = self.rest_of_episode(self._step) * (blows_done & ~failure)
         terms = {
             # paid once per blow, in the step its force first passes knock_force
-            "force": cfg.w_force * np.minimum(peak_force / cfg.force_scale, 1.0) * budget * blow["knock"],
+            "force": cfg.w_force * np.minimum(peak_force / cfg.force_scale, 1.0) * budget * knock,
             "distance": cfg.w_distance * (1.0 - np.tanh(dist)) * (1.0 + rest),
             "torque": -cfg.w_torque * (tau.mean(axis=1) ** 2).sum(axis=1),
             "action_rate": -cfg.w_action_rate * ((a - self._prev_action) ** 2).sum(axis=1),
@@ -296,7 +299,7 @@ class HammerEnv:
         impact_speed, impact_qvel = self.blows.impact(fmag, head_sub, qvel[:, :, :7])
         info: dict[str, Any] = {
             "reward_terms": terms,
-            "knock": blow["knock"],  # a blow's force first passed knock_force in this step (it pays)
+            "knock": knock,  # a blow's force first passed knock_force in this step (it pays)
             "blows": self.blows.count.copy(),  # blows counted in the episode so far
             "knock_budget": budget,  # what a knock in this step is worth, relative to one at step 0
             "rest": rest,  # discounted steps that an episode ended by its blows in this step forgoes

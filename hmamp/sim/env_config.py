@@ -48,6 +48,8 @@ class EnvConfig:
             reward_gamma**-t, so that to a return discounted by that gamma a knock anywhere
             inside the budget is worth the same and the backswing costs nothing (SPEC 3).
             0 turns it off. :meth:`HammerEnv.knock_budget` is the one place it is computed.
+        strike_after_steps: the task is a blow on the beat, not at once: a knock before this
+            control step (0-based) is a failure (the episode ends, no force term). 0 turns it off.
         reward_gamma: the learner's discount, for the budget; the trainer sets it to PPO's.
         w_distance: weight of r_d = 1 - tanh(d).
         w_torque: penalty per (N*m)^2, summed over joints.
@@ -92,6 +94,7 @@ class EnvConfig:
     w_force: float = 1e5
     force_scale: float = 100.0
     force_budget_steps: int = 0
+    strike_after_steps: int = 0
     reward_gamma: float = 0.99
     w_distance: float = 1.0
     w_torque: float = 0.0
@@ -117,6 +120,7 @@ def check_config(cfg: EnvConfig) -> EnvConfig:
         (cfg.head_speed > 0 and cfg.turn_rate > 0, "env.head_speed", "head_speed and turn_rate must be > 0"),
         (cfg.null_gain >= 0, "env.null_gain", "must be >= 0 (1/s)"),
         (cfg.force_budget_steps >= 0, "env.force_budget_steps", "must be >= 0"),
+        (cfg.strike_after_steps >= 0, "env.strike_after_steps", "must be >= 0"),
         (cfg.max_blows >= 0, "env.max_blows", "must be >= 0 (0 = until the time limit)"),
         (cfg.clear_height >= 0, "env.clear_height", "must be >= 0 (m)"),
         (0.0 <= cfg.start_pose_fraction <= 1.0, "env.start_pose_fraction", "must be in [0, 1]"),
