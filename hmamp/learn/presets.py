@@ -66,26 +66,28 @@ def prior() -> TrainConfig:
     * reference state initialisation: half of the training episodes start at a random frame of a
       clip, moving with the clip's velocities (``env.start_pose_fraction``,
       ``env.start_pose_velocity``); evaluation always starts from the home pose;
-    * episodes that do not end at the knock (``env.max_blows = 0``): they run their 3 s unless a
-      failure contact ends them, the force term pays once per blow, and a new blow counts only
-      after the head has lifted clear; the style is paid every step, so striking early costs no
-      style reward and a human-like cycle of blows is what the discriminator pays for;
+    * a blow on the beat (``env.strike_after_steps = 75``, 1.5 s): a knock before it is a
+      failure; the style is paid every step before the beat and, after it, only at the knock
+      that ends the episode, at the episode's mean for the rest of it (``style_payout = "beat"``).
+      Paid every step all along, the style made the arm hold its wind-up and never strike; paid
+      only at the knock, the arm struck straight down (docs/EXPERIMENTS.md);
     * the discriminator judges the arm and the tool (all 17 ``amp_features``: segment and tool
-      directions and angles, and the head's place) over 10 frames, the clips played 3x slower;
+      directions and angles, and the head's place) over 10 frames, the clips played 5x slower:
+      at 3x the robot's downswing, held to the Gen3's speed limits, lost the wind-up to the knock;
     * actions are the head's twist (``env.action_mode = "cartesian"``) with exploration noise
-      correlated across steps; the goal reward rebalanced as in ``clone``.
+      correlated across steps; the goal reward rebalanced as in ``clone``, the knock
+      undiscounted over the whole episode (``env.force_budget_steps``).
 
-    Measured (docs/EXPERIMENTS.md, 2026-12-16, seeds 0-3): from the home pose it winds up in
-    100 % of the trials after 2.5 training minutes (0.5-0.66 M env steps), its style-0 control in
-    0 % (and knocks in 100 %); it does not strike yet, nor did 25 variants of it.
+    Measured (docs/EXPERIMENTS.md, 2026-12-16, "a blow on the beat"): see the entry's three seeds
+    and their style-0 controls.
     """
     cfg = TrainConfig(num_iterations=1500, env=EnvConfig(
         num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE, action_mode="cartesian",
-        force_budget_steps=60, max_blows=0, start_pose_fraction=0.5, start_pose_velocity=True))
-    cfg.motion.features, cfg.motion.history, cfg.motion.time_scale = "all", 10, 3.0
+        force_budget_steps=150, strike_after_steps=75, start_pose_fraction=0.5, start_pose_velocity=True))
+    cfg.motion.features, cfg.motion.history, cfg.motion.time_scale = "all", 10, 5.0
     # w_gp 10 and lr 1e-4 saturated the discriminator within 300 iterations (docs/EXPERIMENTS.md)
     cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 40.0, 2e-5, 1
-    cfg.style_weight = 2.0
+    cfg.style_weight, cfg.style_payout = 2.0, "beat"
     cfg.ppo.init_std, cfg.ppo.noise_correlation, cfg.ppo.learning_rate = 0.5, 0.9, 5e-4
     cfg.ppo.actor_hidden_dims = cfg.ppo.critic_hidden_dims = (256, 128, 64)
     cfg.amp.hidden_dims = (512, 256)
