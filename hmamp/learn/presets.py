@@ -78,8 +78,10 @@ def prior() -> TrainConfig:
       correlated across steps; the goal reward rebalanced as in ``clone``, the knock
       undiscounted over the whole episode (``env.force_budget_steps``).
 
-    Measured (docs/EXPERIMENTS.md, 2026-12-16, "a blow on the beat"): see the entry's three seeds
-    and their style-0 controls.
+    Measured (docs/EXPERIMENTS.md, 2026-12-16, "a blow on the beat"), 10 training minutes (2.4-2.5 M
+    env steps), 100 nails from the home pose: seed 1 knocks in 98 % of the trials with a backswing
+    in 100 %; seed 2 knocks (94 %) but has traded the wind-up away (1 %); seed 3 winds up (85 %)
+    and knocks in 2 %. Not yet the reliable skill: the default stays ``clone``.
     """
     cfg = TrainConfig(num_iterations=1500, env=EnvConfig(
         num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE, action_mode="cartesian",
