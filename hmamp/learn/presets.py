@@ -83,7 +83,8 @@ def prior() -> TrainConfig:
     in 100 %; seed 2 knocks (94 %) but has traded the wind-up away (1 %); seed 3 winds up (85 %)
     and knocks in 2 %. Not yet the reliable skill: the default stays ``clone``.
     """
-    cfg = TrainConfig(num_iterations=1500, env=EnvConfig(
+    # 800 iterations (2.5 M env steps, about 10 minutes on one core): what the seeds were measured at
+    cfg = TrainConfig(num_iterations=800, env=EnvConfig(
         num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE, action_mode="cartesian",
         force_budget_steps=150, strike_after_steps=75, start_pose_fraction=0.5, start_pose_velocity=True))
     cfg.motion.features, cfg.motion.history, cfg.motion.time_scale = "all", 10, 5.0
