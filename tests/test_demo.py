@@ -8,7 +8,7 @@ import json
 from hmamp.cli import main
 from hmamp.eval.evaluate import DATA_DIR
 
-SHIPPED = [DATA_DIR / "runs" / m / f for m in ("hmamp", "rl-noamp") for f in ("policy.pt", "metrics.csv", "PROVENANCE.md")]
+SHIPPED = [DATA_DIR / "runs" / m / f for m in ("hmamp", "clone", "rl-noamp") for f in ("policy.pt", "metrics.csv", "PROVENANCE.md")]
 
 
 def test_shipped_policies_are_small_and_documented():
@@ -21,7 +21,7 @@ def test_demo_writes_the_report(tmp_path, capsys):
     out = tmp_path / "report"
     assert main(["demo", "--trials", "2", "--envs", "2", "--out", str(out)]) == 0
     table = capsys.readouterr().out
-    for method in ("hmamp", "rl-noamp", "dppcp"):
+    for method in ("hmamp", "clone", "rl-noamp", "dppcp"):
         assert method in table
         doc = json.loads((out / f"eval_{method}.json").read_text())
         assert doc["trials"] == 2

@@ -82,7 +82,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Evaluate a method on N random nail placements (the same for every method given the seed). "
         "Randomization and observation noise are on as in training unless --clean.",
     )
-    p.add_argument("--method", required=True, choices=("hmamp", "rl-noamp", "dppcp"))
+    p.add_argument("--method", required=True, choices=("hmamp", "clone", "rl-noamp", "dppcp"),
+                   help="hmamp: the motion prior alone; clone: the clone accelerator (beyond the paper)")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--run", metavar="DIR", help="training run folder (its policy.pt or newest checkpoint)")
     src.add_argument("--policy", metavar="FILE", help="a policy.pt file")
@@ -100,7 +101,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("demo", help="evaluate the shipped policies against the baselines and write the report")
     p.add_argument("--out", default="report", help="report folder (default report/)")
-    p.add_argument("--train", action="store_true", help="retrain both learned policies first (cpu preset)")
+    p.add_argument("--train", action="store_true", help="retrain the three learned policies first (prior, clone, rl-noamp)")
     p.add_argument("--runs-dir", default="runs/demo", help="where --train writes its runs (default runs/demo)")
     p.add_argument("--iterations", type=positive_int("--iterations"), help="training iterations for --train")
     add_evaluate_args(p)

@@ -1,10 +1,11 @@
-"""``hmamp demo``: the shipped policies against DPPCP and RL-noAMP, then the report.
+"""``hmamp demo``: the shipped policies against DPPCP, then the report.
 
-Offline and CPU-only. The learned methods use the run folders shipped in ``hmamp/data/runs``
-(``hmamp/`` and ``rl-noamp/``: the exported ``policy.pt``, the run's ``config.yaml``,
-``metrics.csv`` for the training curves and ``PROVENANCE.md`` with the command and commit that
-made them). ``--train`` first retrains both with ``hmamp train`` (the ``clone`` preset on the
-built-in clip; RL-noAMP is ``--method rl-noamp``, the preset without the clips) into ``--runs-dir``.
+Offline and CPU-only. The learned methods use the run folders shipped in ``hmamp/data/runs``:
+``hmamp/`` (the motion prior alone, the paper's method), ``clone/`` (the clone accelerator,
+beyond the paper) and ``rl-noamp/``, each with the exported ``policy.pt``, the run's
+``config.yaml``, ``metrics.csv`` for the training curves and ``PROVENANCE.md`` with the command
+and commit that made it. ``--train`` first retrains the three with ``hmamp train`` on the
+built-in clip (:data:`TRAIN_PRESET`) into ``--runs-dir``.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from pathlib import Path
 from hmamp.errors import UserError
 from hmamp.eval import evaluate as ev
 
-LEARNED = ("hmamp", "rl-noamp")
+LEARNED = ("hmamp", "clone", "rl-noamp")
+TRAIN_PRESET = {"hmamp": "prior", "clone": "clone", "rl-noamp": "clone"}  # rl-noamp: the clone recipe less the clips
 
 
 def evaluate_method(method: str, args: argparse.Namespace, humans, angles, policy: str | None = None) -> dict:
@@ -29,14 +31,15 @@ def evaluate_method(method: str, args: argparse.Namespace, humans, angles, polic
 
 
 def train_runs(runs_dir: Path, iterations: int | None) -> dict[str, Path]:
-    """Retrain both learned methods (``clone`` preset, built-in clip) into ``runs_dir/<method>``."""
+    """Retrain the learned methods (:data:`TRAIN_PRESET`, built-in clip) into ``runs_dir/<method>``."""
     from hmamp.learn.config import rl_noamp
     from hmamp.learn.presets import preset
     from hmamp.learn.train import start_run
 
     runs = {}
     for method in LEARNED:
-        cfg = preset("clone") if method == "hmamp" else rl_noamp(preset("clone"))
+        cfg = preset(TRAIN_PRESET[method])
+        cfg = rl_noamp(cfg) if method == "rl-noamp" else cfg
         if iterations is not None:
             cfg.num_iterations = iterations
         out = runs_dir / method

@@ -24,9 +24,9 @@ from hmamp.eval import metrics
 from hmamp.motion.features import HEAD, PIVOT, strike_plane_rotation
 from hmamp.progress import bar
 
-METHODS = ("hmamp", "rl-noamp", "dppcp")
+METHODS = ("hmamp", "clone", "rl-noamp", "dppcp")
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
-SHIPPED_POLICIES = {"hmamp": "runs/hmamp/policy.pt", "rl-noamp": "runs/rl-noamp/policy.pt"}
+SHIPPED_POLICIES = {m: f"runs/{m}/policy.pt" for m in ("hmamp", "clone", "rl-noamp")}
 FORCE_WINDOW = 10  # control steps before the knock kept in the force trace
 
 # (key, label, unit, scale for display); every metric of metrics.TrialMetrics, in table order.

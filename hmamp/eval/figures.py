@@ -13,9 +13,9 @@ import numpy as np
 
 from hmamp.learn.logger import read_metrics
 
-METHOD_ORDER = ("hmamp", "dppcp", "rl-noamp")
-METHOD_LABEL = {"hmamp": "HMAMP", "dppcp": "DPPCP", "rl-noamp": "RL-noAMP"}
-METHOD_COLOR = {"hmamp": "tab:blue", "dppcp": "tab:orange", "rl-noamp": "tab:green"}
+METHOD_ORDER = ("hmamp", "clone", "dppcp", "rl-noamp")
+METHOD_LABEL = {"hmamp": "HMAMP", "clone": "HMAMP+clone", "dppcp": "DPPCP", "rl-noamp": "RL-noAMP"}
+METHOD_COLOR = {"hmamp": "tab:blue", "clone": "tab:purple", "dppcp": "tab:orange", "rl-noamp": "tab:green"}
 
 
 def ordered(evals: Sequence[dict]) -> list[dict]:

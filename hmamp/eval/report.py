@@ -86,7 +86,7 @@ def table_i(evals: Sequence[dict]) -> list[list[str]]:
                     cell += f" (×{mean / base:.2f})"
             else:
                 cell = "not evaluated"
-            row += [cell, f"{_fmt(paper[m])} (×{paper[m] / paper['dppcp']:.2f})"]
+            row += [cell, f"{_fmt(paper[m])} (×{paper[m] / paper['dppcp']:.2f})" if m in paper else "– (not in the paper)"]
         rows.append(row)
     return rows
 
