@@ -1,15 +1,11 @@
 """Reference state initialisation: start poses along a swing, turned toward any nail."""
 
-import dataclasses
-
 import numpy as np
 import pytest
 
-from hmamp.errors import UserError
-
 from hmamp.motion.features import amp_features
 from hmamp.sim.env import NAIL_HEAD_Z, EnvConfig, HammerEnv
-from hmamp.sim.start_poses import motion_start_poses, reference_start_poses, tool_pitch
+from hmamp.sim.start_poses import reference_start_poses, tool_pitch
 
 NAILS = np.array([[0.6, 0.0], [0.5, 0.15], [0.7, -0.18], [0.48, -0.05]])
 
@@ -96,28 +92,3 @@ def test_moving_starts_respect_the_speed_limits(posed_env):
             np.testing.assert_allclose(qd[i] / np.abs(qd[i]).max(), v / np.abs(v).max(), atol=1e-6)
     posed_env[0].reset(nail_xy=NAILS)
     np.testing.assert_allclose(posed_env[0].backend.qvel[:, :7], 0.0)  # start_pose_velocity off: at rest
-
-
-def test_starts_on_the_beat_begin_at_their_frames_step_in_the_clip(posed_env):
-    _, offsets, _, table = posed_env
-    beat = 25
-    timed = dataclasses.replace(table, steps_to_strike=np.array([30, 20, 0]))  # the last frame is the strike
-    env = HammerEnv(EnvConfig(num_envs=4, threads=1, randomize=False, obs_noise=False, start_pose_fraction=1.0,
-                              strike_after_steps=beat, start_pose_on_beat=True))
-    env.set_start_poses(timed)
-    for seed in range(3):
-        env.reset(seed=seed, nail_xy=NAILS)
-        m = np.argmin(np.abs(amp_features(env.keypoints(), env.targets())[:, 16:17] - offsets[None, :, 2]), axis=1)
-        np.testing.assert_array_equal(env.episode_step, np.maximum(beat - np.array([30, 20, 0])[m], 0))
-    with pytest.raises(UserError, match="start_pose_on_beat"):
-        HammerEnv(EnvConfig(num_envs=1, start_pose_on_beat=True))
-
-
-def test_motion_start_poses_count_the_steps_to_each_clips_strike():
-    from hmamp.motion.clip import reference_clips
-
-    cfg = EnvConfig(num_envs=1, threads=1)
-    env = HammerEnv(cfg)
-    slow, fast = (motion_start_poses(env.model, cfg, reference_clips([]), s) for s in (2.0, 1.0))
-    assert (slow.steps_to_strike >= 0).all() and slow.steps_to_strike.max() > 0
-    np.testing.assert_allclose(slow.steps_to_strike, 2 * fast.steps_to_strike, atol=1)  # played twice as slowly

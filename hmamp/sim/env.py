@@ -163,15 +163,12 @@ class HammerEnv:
         self.backend.set_geom_friction(ids, self._friction_geoms, friction)
         home = np.tile(self._home, (k, 1))
         qd = np.zeros((k, 7))
-        start_step = np.zeros(k, np.int64)
         if cfg.start_pose_fraction > 0 and self.start_poses is not None:
             ref = self.rng.random(k) < cfg.start_pose_fraction
             if ref.any():
-                home[ref], v, to_strike = self.start_poses.sample(nail_xy[ref], self.rng)
+                home[ref], v = self.start_poses.sample(nail_xy[ref], self.rng)
                 if cfg.start_pose_velocity:
                     qd[ref] = self._within_speed_limits(v)
-                if cfg.start_pose_on_beat:
-                    start_step[ref] = np.maximum(cfg.strike_after_steps - to_strike, 0)
         qvel = np.zeros((k, self.backend.nv))
         qvel[:, :7] = qd
         self.backend.set_state(ids, np.column_stack([home, np.zeros(k)]), qvel, home)
@@ -180,7 +177,7 @@ class HammerEnv:
         self._q_ref[ids] = home
         self._v_ref[ids] = qd
         self._prev_action[ids] = 0.0
-        self._step[ids] = start_step
+        self._step[ids] = 0
         self._return[ids] = 0.0
 
     def _within_speed_limits(self, qd: np.ndarray) -> np.ndarray:

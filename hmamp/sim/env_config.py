@@ -62,9 +62,6 @@ class EnvConfig:
             whole to the speed limits): starts in mid-swing.
         start_pose_pitch: the hammer's pitch in those poses: "clip" as the reference holds it,
             "level" face down (only the head's place from the reference).
-        start_pose_on_beat: ... and at the episode step its frame has in the clip, the clip's
-            strike on the beat (``strike_after_steps``): a start late in the downswing is near
-            the beat, one before the wind-up at step 0 (the reference's phase, as in DeepMimic).
         threads: MuJoCo threads (0: one per CPU core), CPU backend.
         backend: the physics: "cpu" (MuJoCo, per-env models, ``mujoco.rollout``) or "warp"
             (MuJoCo Warp, all envs as worlds of one model on Warp's preferred device, a GPU
@@ -106,7 +103,6 @@ class EnvConfig:
     start_pose_fraction: float = 0.0
     start_pose_velocity: bool = False
     start_pose_pitch: str = "clip"
-    start_pose_on_beat: bool = False
     threads: int = 0
     backend: str = "cpu"
 
@@ -129,8 +125,6 @@ def check_config(cfg: EnvConfig) -> EnvConfig:
         (cfg.clear_height >= 0, "env.clear_height", "must be >= 0 (m)"),
         (0.0 <= cfg.start_pose_fraction <= 1.0, "env.start_pose_fraction", "must be in [0, 1]"),
         (cfg.start_pose_pitch in ("clip", "level"), "env.start_pose_pitch", "must be 'clip' or 'level'"),
-        (not cfg.start_pose_on_beat or cfg.strike_after_steps > 0, "env.start_pose_on_beat",
-         "needs a beat (env.strike_after_steps > 0)"),
         (cfg.threads >= 0, "env.threads", "must be >= 0"),
         (cfg.backend in ("cpu", "warp"), "env.backend", "must be 'cpu' or 'warp'"),
     ]

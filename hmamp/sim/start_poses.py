@@ -13,7 +13,7 @@ as the reference does there (``EnvConfig.start_pose_velocity``): starts in mid-s
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -34,29 +34,24 @@ class StartPoses:
     reference frames they come from (``frames (M,)``, indices into the offsets given).
     ``velocities (R, M, 7)`` rad/s: the joint velocities of the reference there (zeros when
     none were given; a turn of joint 1 toward the nail leaves them unchanged).
-    ``yaw_sign``: +1 if joint 1 turns the arm counter-clockwise seen from above, else -1.
-    ``steps_to_strike (M,)``: control steps from each frame to its clip's strike, the clip
-    played as slowly as the run plays it (None when unknown)."""
+    ``yaw_sign``: +1 if joint 1 turns the arm counter-clockwise seen from above, else -1."""
 
     radii: np.ndarray
     poses: np.ndarray
     frames: np.ndarray
     yaw_sign: float
     velocities: np.ndarray | None = None
-    steps_to_strike: np.ndarray | None = None
 
-    def sample(self, nail_xy: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def sample(self, nail_xy: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """One random reference pose (k, 7) rad per nail ``nail_xy (k, 2)``, turned toward it,
-        its joint velocities (k, 7) rad/s and the control steps (k,) from its frame to its clip's
-        strike (zeros when unknown)."""
+        and its joint velocities (k, 7) rad/s."""
         r = np.hypot(nail_xy[:, 0], nail_xy[:, 1])
         ri = np.argmin(np.abs(self.radii[None, :] - r[:, None]), axis=1)
         mi = rng.integers(0, self.poses.shape[1], len(nail_xy))
         q = self.poses[ri, mi].copy()
         q[:, 0] += self.yaw_sign * np.arctan2(nail_xy[:, 1], nail_xy[:, 0])
         qd = np.zeros_like(q) if self.velocities is None else self.velocities[ri, mi].copy()
-        steps = np.zeros(len(mi), np.int64) if self.steps_to_strike is None else self.steps_to_strike[mi]
-        return q, qd, steps
+        return q, qd
 
 
 def tool_pitch(tool_axis: np.ndarray) -> np.ndarray:
@@ -130,16 +125,13 @@ def motion_start_poses(model: mujoco.MjModel, env_cfg, clips, time_scale: float 
     from hmamp.sim.env import NAIL_HEAD_Z
 
     dt = env_cfg.control_dt
-    frames, head_velocity, pitch_rate, to_strike = [], [], [], []
+    frames, head_velocity, pitch_rate = [], [], []
     for clip in clips:
         f = clip_features(clip, dt)
         frames.append(f)
-        top = int(np.argmax(f[:, 16]))
-        strike = top + int(np.argmin(f[top:, 16]))
-        to_strike.append(np.round(np.maximum(strike - np.arange(len(f)), 0) * time_scale).astype(np.int64))
         head_velocity.append(np.gradient(f[:, 14:17], dt, axis=0) / time_scale)
         pitch_rate.append(np.gradient(np.unwrap(tool_pitch(f[:, 6:9])), dt) / time_scale)
-    frames, head_velocity, pitch_rate, to_strike = (np.concatenate(x) for x in (frames, head_velocity, pitch_rate, to_strike))
+    frames, head_velocity, pitch_rate = (np.concatenate(x) for x in (frames, head_velocity, pitch_rate))
     keep = np.flatnonzero(frames[:, 16] >= MIN_HEAD_HEIGHT)[::FRAME_STRIDE]
     x_lo, x_hi = env_cfg.nail_x
     y_far = max(abs(env_cfg.nail_y[0]), abs(env_cfg.nail_y[1]))
@@ -149,6 +141,5 @@ def motion_start_poses(model: mujoco.MjModel, env_cfg, clips, time_scale: float 
         pitch, pitch_rate = np.zeros(len(frames)), np.zeros(len(frames))
     else:
         pitch = tool_pitch(frames[:, 6:9])
-    poses = reference_start_poses(model, frames[keep, 14:17], pitch[keep], radii, NAIL_HEAD_Z,
-                                  head_velocity[keep], pitch_rate[keep])
-    return replace(poses, steps_to_strike=to_strike[keep][poses.frames])
+    return reference_start_poses(model, frames[keep, 14:17], pitch[keep], radii, NAIL_HEAD_Z,
+                                 head_velocity[keep], pitch_rate[keep])
