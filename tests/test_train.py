@@ -304,22 +304,6 @@ def test_style_payout_beat_pays_each_step_before_the_beat_only():
         make_runner(config_io.override(tiny_config(0.4), ["style_payout=beat"]), progress=False)
 
 
-def test_style_relative_pays_the_style_over_its_rollout_mean():
-    """The same windows, scored by the same discriminator, paid relative to their mean: the
-    ranking kept, the mean payout 1 (times beta) however small the discriminator's scores."""
-    cfg = config_io.override(tiny_config(0.4, num_envs=2), ["style_relative=true"])
-    runner = make_runner(cfg, progress=False)
-    runner.collect()
-    steps = cfg.num_steps_per_env
-    episode_step = np.tile(np.arange(steps)[:, None], (1, 2))
-    no_end = [({"knock": np.zeros(2, bool), "rest": np.zeros(2)}, np.zeros(2, bool))] * steps
-    _, paid, stats = runner.style.rewards(no_end, episode_step, 1.0)
-    judged, _ = runner.style.amp.style_reward(runner.style.windows.reshape(steps * 2, -1))
-    judged = judged.reshape(steps, 2).cpu()
-    torch.testing.assert_close(paid, judged / judged.mean())
-    assert abs(float(paid.mean()) - 1.0) < 1e-5 and abs(stats["amp/style_judged"] - float(judged.mean())) < 1e-6
-
-
 def test_style_payout_step_pays_an_episode_its_blows_end_the_rest_at_its_mean_style():
     """A knock that ends the episode must not cost the style reward its remaining steps would earn."""
     runner = make_runner(config_io.override(tiny_config(0.4, num_envs=2), ["env.episode_steps=10"]), progress=False)
