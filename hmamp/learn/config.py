@@ -188,9 +188,6 @@ class TrainConfig:
             gamma^k (L the step limit), inside the env's strike time budget undiscounted like
             the force term: a held wind-up then earns nothing. "beat": every step before
             ``env.strike_after_steps``, after it only at the end by the blows (:mod:`hmamp.learn.style`).
-        style_relative: pay ``r_s`` relative to its mean over the rollout's windows (all
-            ranks), so that the style keeps its weight beside the task as the discriminator
-            sharpens and every ``r_s`` shrinks (the ranking of the windows is what it pays).
         reward_dt_scale: multiply the mixed reward by the control period (legged_gym; ``paper``).
         init_from: a training checkpoint whose actor and critic (with their observation
             normalisers and the action std) start this run ("" = random weights); its optimizer,
@@ -211,7 +208,6 @@ class TrainConfig:
     goal_weight: float = 0.6
     style_weight: float = 0.4
     style_payout: str = "step"
-    style_relative: bool = False
     reward_dt_scale: bool = False
     init_from: str = ""
     device: str = "cpu"

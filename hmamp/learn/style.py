@@ -60,7 +60,7 @@ class StyleReward:
 
     def __init__(self, cfg: TrainConfig, clips: list, num_envs: int, device: str = "cpu",
                  ranks: distributed.Ranks = distributed.SINGLE) -> None:
-        self.cfg, self.num_envs, self.device, self.ranks = cfg, num_envs, device, ranks
+        self.cfg, self.num_envs, self.device = cfg, num_envs, device
         m, a = cfg.motion, cfg.amp
         self.history_len = m.history
         self.feature_index = AMP_FEATURE_SETS[m.features]
@@ -126,9 +126,6 @@ class StyleReward:
         r_s, d = self.amp.style_reward(flat)
         self.amp.record(flat, torch.from_numpy(episode_padding(episode_step, self.history_len)).reshape(-1))
         judged = r_s.reshape(steps, n).cpu()
-        judged_mean = float(judged.mean())
-        if cfg.style_relative:
-            judged = judged / max(distributed.mean_stats({"r": judged_mean}, self.ranks)["r"], 1e-3)
         if cfg.style_payout == "knock":
             paid = torch.zeros_like(judged)
         elif cfg.style_payout == "beat":
@@ -138,7 +135,7 @@ class StyleReward:
         beta = cfg.style_weight
         reward = (scale * beta * paid.reshape(-1).to(self.device)).reshape(steps, n, 1)
         reward = reward + scale * self._end_payouts(judged, steps_info, beta).unsqueeze(-1).to(self.device)
-        stats = {"reward/style": float(paid.mean()), "amp/style_judged": judged_mean,
+        stats = {"reward/style": float(paid.mean()), "amp/style_judged": float(judged.mean()),
                  "amp/D_policy_rollout": float(d.mean()), "amp/style_weight": beta}
         return reward, paid, stats
 
