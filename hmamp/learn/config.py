@@ -73,7 +73,7 @@ class PPOConfig:
 
 # Which amp_features columns the discriminator sees (hmamp.motion.features layout).
 AMP_FEATURE_SETS = {"all": list(range(FEATURE_DIM)), "tool": [6, 7, 8, 11, 12, 13],
-                    "swing": [6, 7, 8, 11, 12, 13, 14, 15, 16], "plane": [6, 8, 11, 13, 14, 16], "head": [14, 15, 16]}
+                    "swing": [6, 7, 8, 11, 12, 13, 14, 15, 16], "head": [14, 15, 16]}
 
 
 @dataclass
@@ -85,8 +85,7 @@ class MotionConfig:
         history: H, a discriminator window is H + 1 frames (s = first H, s' = last H).
         features: which ``amp_features`` columns the discriminator sees: "all" 17; "tool" the
             tool axis and head direction; "swing" those and the head's place relative to the
-            nail (m); "plane" those in the strike plane only (x and z: the clips' y is 0, the
-            robot's never quite); "head" the head's place only, its path (:data:`AMP_FEATURE_SETS`).
+            nail (m); "head" the head's place only, its path (:data:`AMP_FEATURE_SETS`).
         time_scale: play the clips this many times slower (> 1). A person turns the hammer at
             13-17 rad/s (the five published clips), several times what the Gen3's joint speed
             limits allow; slowed down, the human swing becomes one the arm can perform.
@@ -231,7 +230,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (m.history >= 1, "motion.history", "must be >= 1"),
         (m.time_scale > 0, "motion.time_scale", "must be > 0"),
         (m.upswing_height >= 0, "motion.upswing_height", "must be >= 0 (m)"),
-        (m.features in AMP_FEATURE_SETS, "motion.features", "must be one of " + ", ".join(AMP_FEATURE_SETS)),
+        (m.features in AMP_FEATURE_SETS, "motion.features", "must be 'all', 'tool', 'swing' or 'head'"),
         (bc.steps >= 0 and bc.episodes >= 1, "bc.steps", "bc.steps must be >= 0 and bc.episodes >= 1"),
         (bc.anchor_steps >= 0 and bc.anchor_learning_rate > 0, "bc.anchor_steps",
          "bc.anchor_steps must be >= 0 and bc.anchor_learning_rate > 0"),
