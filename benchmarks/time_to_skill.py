@@ -1,6 +1,6 @@
 """Time-to-skill benchmark (not a test): wall-clock minutes of training until a human-like knock.
 
-Trains a preset (default ``clone``) on the published clips and, every ``--eval-minutes`` of training
+Trains a preset (default ``prior``, the motion prior alone) on the published clips and, every ``--eval-minutes`` of training
 wall time, evaluates the deterministic policy on ``--trials`` fresh random nail positions (the
 training environment settings: randomization, observation noise, speed limits). The skill is
 reached when, over those trials,
@@ -11,12 +11,13 @@ reached when, over those trials,
 * the mean discrete Frechet distance of the head path to the five human clips' paths is at most
   half that of an RL-noAMP run of the same budget (trained first, unless ``--baseline-frechet``):
   the same recipe without any use of the clips (``hmamp.learn.config.rl_noamp``; ``--baseline
-  no-style``: the style reward removed only, the clone kept, an ablation).
+  no-style``: the style reward removed only, everything else kept: the control of the prior).
 
 Evaluation time is not counted as training time. Also reports the training throughput (env steps/s
 including updates) against the env-only throughput of the same run (goal >= 0.5).
 
     python benchmarks/time_to_skill.py --minutes 10 --out runs/time_to_skill --json runs/tts.json
+    python benchmarks/time_to_skill.py --baseline no-style --set seed=2 ...   # the prior and its control
 """
 
 from __future__ import annotations
@@ -111,7 +112,7 @@ def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, tria
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--preset", default="clone")
+    p.add_argument("--preset", default="prior")
     p.add_argument("--motions", nargs="+", default=[str(MOTIONS)], help="clips to train on")
     p.add_argument("--reference", nargs="+", help="clips the Frechet distances are measured against (default: --motions; "
                                                   "a clip left out of --motions gives the held-out figure)")

@@ -15,8 +15,7 @@ import numpy as np
 
 from hmamp.deploy.limits import VELOCITY_FRACTION
 from hmamp.deploy.loop import Operator, request_realtime, run_episode, timing_summary
-
-BACKSWING_RISE = 0.15  # m, as hmamp.eval.metrics.BACKSWING_RISE
+from hmamp.eval.metrics import BACKSWING_RISE
 
 
 def placements(meta: dict, n: int, seed: int) -> np.ndarray:

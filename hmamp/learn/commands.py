@@ -13,7 +13,8 @@ EPILOG = """examples:
   hmamp train --preset quick --out runs/smoke
   hmamp train --motions ../shared/datasets/hammer_motions --out runs/hmamp
   hmamp train --method rl-noamp --out runs/rl_noamp      # the RL-noAMP baseline: no human motion
-  hmamp train --style-weight 0 --out runs/no_style        # ablation: the clone, but no style reward
+  hmamp train --style-weight 0 --out runs/no_style        # the control: no style reward, all else kept
+  hmamp train --preset clone --out runs/clone              # the clone accelerator (beyond the paper)
   hmamp train --out runs/hmamp --resume                  # continue after a crash or kill
   hmamp train --set amp.grad_penalty=10 --set ppo.num_mini_batches=2 --out runs/x
   torchrun --nproc_per_node 2 -m hmamp train --out runs/ddp   # 2 processes, gradients averaged
@@ -25,8 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        description="Train a hammering policy: task reward + human-style reward (AMP), PPO.")
     p.add_argument("--preset", default=None, choices=["quick", "clone", "prior", "paper"],
-                   help="starting configuration (default: clone, the clone accelerator, beyond the paper; "
-                        "prior: the clips only through the style reward, as in the paper; work in progress)")
+                   help="starting configuration (default: prior, the clips only through the style reward, "
+                        "as in the paper; clone: the clone accelerator, beyond the paper)")
     p.add_argument("--method", choices=["hmamp", "rl-noamp"],
                    help="hmamp (default), or the RL-noAMP baseline: the preset without any use of the clips "
                         "(no style reward, no clone, no reference starts; hmamp.learn.config.rl_noamp)")
@@ -73,7 +74,7 @@ def train(args: argparse.Namespace) -> int:
             raise UserError("no run to resume here (config.yaml missing)", args.out)
         runner = resume_run(args.out, args.iterations, progress=not args.no_progress)
     else:
-        cfg = preset(args.preset or "clone")
+        cfg = preset(args.preset or "prior")
         if args.method == "rl-noamp":
             if args.style_weight:
                 raise UserError("RL-noAMP has no style reward; leave --style-weight out", "--style-weight")

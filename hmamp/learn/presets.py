@@ -1,5 +1,5 @@
-"""The training presets: ``quick`` (smoke tests), ``clone`` (the default: the clone accelerator,
-beyond the paper), ``prior`` (the motion prior alone, as in the paper), ``paper`` (the authors' scale)."""
+"""The training presets: ``quick`` (smoke tests), ``prior`` (the default: the motion prior alone,
+as in the paper), ``clone`` (the clone accelerator, beyond the paper), ``paper`` (the authors' scale)."""
 
 from __future__ import annotations
 
@@ -81,7 +81,12 @@ def prior() -> TrainConfig:
     Measured (docs/EXPERIMENTS.md, 2026-12-16, "a blow on the beat"), 10 training minutes (2.4-2.5 M
     env steps), 100 nails from the home pose: seed 1 knocks in 98 % of the trials with a backswing
     in 100 %; seed 2 knocks (94 %) but has traded the wind-up away (1 %); seed 3 winds up (85 %)
-    and knocks in 2 %. Not yet the reliable skill: the default stays ``clone``.
+    and knocks in 2 %. Not yet the reliable skill. What limits it (docs/EXPERIMENTS.md, "the limit
+    is the discriminator's"): the discriminator saturates within about 1000 iterations on every
+    seed (D on the clips 0.95, on the policy -0.95 to -0.98) and the style reward fades tenfold,
+    because on the arm's columns the Gen3 cannot hold its arm as the retargeted person does; a
+    gradient penalty of 100, a slower discriminator, a style paid relative to its mean, starts at
+    the clip's phase and features without the arm each measured no better on three seeds.
     """
     # 800 iterations (2.5 M env steps, about 10 minutes on one core): what the seeds were measured at
     cfg = TrainConfig(num_iterations=800, env=EnvConfig(

@@ -28,18 +28,22 @@ env:
   null_gain: 1.0
   action_clip: 10.0
   knock_force: 20.0
+  max_blows: 1
+  clear_height: 0.05
   w_force: 200.0
   force_scale: 500.0
-  force_budget_steps: 60
+  force_budget_steps: 150
+  strike_after_steps: 75
   reward_gamma: 0.99
   w_distance: 1.0
   w_torque: 0.0
   w_action_rate: 0.0
   w_termination: 0.0
-  start_pose_fraction: 0.0
-  start_pose_velocity: false
+  start_pose_fraction: 0.5
+  start_pose_velocity: true
   start_pose_pitch: clip
   threads: 1
+  backend: cpu
 ppo:
   actor_hidden_dims:
   - 256
@@ -51,7 +55,7 @@ ppo:
   - 64
   activation: elu
   obs_normalization: true
-  init_std: 0.1
+  init_std: 0.5
   min_std: 0.05
   max_std: 2.0
   noise_correlation: 0.9
@@ -62,8 +66,8 @@ ppo:
   lam: 0.95
   value_loss_coef: 1.0
   entropy_coef: 0.005
-  learning_rate: 2.0e-05
-  critic_learning_rate: 0.0005
+  learning_rate: 0.0005
+  critic_learning_rate: 0.0
   max_grad_norm: 1.0
   use_clipped_value_loss: false
   schedule: fixed
@@ -71,10 +75,10 @@ ppo:
 motion:
   clips:
   - ../shared/datasets/hammer_motions
-  history: 40
-  features: head
-  time_scale: 3.0
-  upswing_height: 0.275
+  history: 10
+  features: all
+  time_scale: 5.0
+  upswing_height: 0.0
 amp:
   hidden_dims:
   - 512
@@ -91,22 +95,23 @@ amp:
   gamma_d: 0.25
   pad_reference: true
 bc:
-  steps: 1000
+  steps: 0
   episodes: 256
   learning_rate: 0.001
   gain: 5.0
   fade_steps: 20
   noise: 0.3
   critic_iterations: 20
-  anchor_steps: 1
-  anchor_learning_rate: 1.0e-05
-num_iterations: 500
+  anchor_steps: 0
+  anchor_learning_rate: 2.0e-05
+num_iterations: 822
 num_steps_per_env: 24
 save_interval: 50
-seed: 0
+seed: 1
 goal_weight: 0.6
-style_weight: 12.0
-style_payout: knock
+style_weight: 2.0
+style_payout: beat
 reward_dt_scale: false
+init_from: ''
 device: cpu
 torch_threads: 1
