@@ -51,7 +51,7 @@ def test_sidecar_says_what_a_controller_needs(policy):
     assert [e["name"] for e in meta["observation"]["layout"]][:3] == ["head_pos", "nail_pos", "head_to_nail"]
     assert sum(e["size"] for e in meta["observation"]["layout"]) == meta["observation"]["dim"] == 36
     assert all(e["units"] for e in meta["observation"]["layout"])
-    assert meta["provenance"]["commit"] == "d995e5a746e95d3d32bad458076c4c1a6ff162f8"
+    assert meta["provenance"]["commit"] == "4c614c4269f43087749b4b721f303709a90e4530"
     assert len(meta["provenance"]["config_sha256"]) == 64
     assert json.loads(Path(str(path) + ".json").read_text()) == meta
 

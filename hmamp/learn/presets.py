@@ -84,9 +84,10 @@ def prior() -> TrainConfig:
     and knocks in 2 %. Not yet the reliable skill. What limits it (docs/EXPERIMENTS.md, "the limit
     is the discriminator's"): the discriminator saturates within about 1000 iterations on every
     seed (D on the clips 0.95, on the policy -0.95 to -0.98) and the style reward fades tenfold,
-    because on the arm's columns the Gen3 cannot hold its arm as the retargeted person does; a
-    gradient penalty of 100, a slower discriminator, a style paid relative to its mean, starts at
-    the clip's phase and features without the arm each measured no better on three seeds.
+    because on the arm's columns the Gen3 cannot hold its arm as the retargeted person does. A
+    gradient penalty of 100 (seeds 0-3), a slower discriminator, a style paid relative to its
+    mean, starts at the clip's phase and features without the arm (seeds 0, 1, 4) measured no
+    better.
     """
     # 800 iterations (2.5 M env steps, about 10 minutes on one core): what the seeds were measured at
     cfg = TrainConfig(num_iterations=800, env=EnvConfig(
