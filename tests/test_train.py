@@ -47,6 +47,16 @@ def train(args: list[str]) -> int:
                 + [a for s in TINY for a in ("--set", s)] + args)
 
 
+def test_hmamp_train_defaults_to_the_motion_prior_alone(tmp_path):
+    """The paper's method is the default: no clone, no anchor, the clips only through the style."""
+    out = tmp_path / "run"
+    assert main(["train", "--no-progress", "--iterations", "1", "--num-envs", "4", "--set", "env.threads=1",
+                 "--out", str(out)]) == 0
+    cfg = config_io.load(TrainConfig, out / "config.yaml")
+    assert cfg == dataclasses.replace(preset("prior"), num_iterations=1, env=cfg.env)
+    assert cfg.bc.steps == cfg.bc.anchor_steps == 0 and cfg.style_weight > 0 and cfg.env.start_pose_fraction > 0
+
+
 def test_presets_and_strict_overrides(tmp_path):
     for name in ("quick", "paper"):  # the paper's networks (prior, clone: half as wide, for the CPU's sake)
         cfg = preset(name)
