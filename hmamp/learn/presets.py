@@ -82,9 +82,9 @@ def prior() -> TrainConfig:
     env steps), 100 nails from the home pose: seed 1 knocks in 98 % of the trials with a backswing
     in 100 %; seed 2 knocks (94 %) but has traded the wind-up away (1 %); seed 3 winds up (85 %)
     and knocks in 2 %. Not yet the reliable skill. What limits it (docs/EXPERIMENTS.md, "the limit
-    is the discriminator's"): the discriminator saturates within about 1000 iterations on every
-    seed (D on the clips 0.95, on the policy -0.95 to -0.98) and the style reward fades tenfold,
-    because on the arm's columns the Gen3 cannot hold its arm as the retargeted person does. A
+    is the discriminator's"): the discriminator saturates on every seed (at 1400 iterations D
+    0.95-0.97 on the clips, -0.95 to -0.98 on the policy) and the style fades tenfold, because
+    on the arm's columns the Gen3 cannot hold its arm as the retargeted person does. A
     gradient penalty of 100 (seeds 0-3), a slower discriminator, a style paid relative to its
     mean, starts at the clip's phase and features without the arm (seeds 0, 1, 4) measured no
     better.
