@@ -17,7 +17,7 @@ from pathlib import Path
 from hmamp.errors import UserError
 from hmamp.eval import evaluate as ev
 
-LEARNED = ("hmamp", "clone", "rl-noamp")
+LEARNED = ev.LEARNED_METHODS
 TRAIN_PRESET = {"hmamp": "prior", "clone": "clone", "rl-noamp": "clone"}  # rl-noamp: the clone recipe less the clips
 
 
@@ -61,7 +61,7 @@ def run_demo(args: argparse.Namespace) -> int:
         runs = {m: ev.DATA_DIR / "runs" / m for m in LEARNED}
     humans, angles = ev.human_reference(args.reference, args.human_from)
     docs, notes = [], []
-    for method in (*LEARNED, "dppcp"):
+    for method in ev.METHODS:
         policy = None
         if method in runs:
             policy = runs[method] / "policy.pt"

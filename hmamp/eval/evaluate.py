@@ -24,9 +24,10 @@ from hmamp.eval import metrics
 from hmamp.motion.features import HEAD, PIVOT, strike_plane_rotation
 from hmamp.progress import bar
 
-METHODS = ("hmamp", "clone", "rl-noamp", "dppcp")
+LEARNED_METHODS = ("hmamp", "clone", "rl-noamp")  # each ships a policy in data/runs/<method>/
+METHODS = (*LEARNED_METHODS, "dppcp")
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
-SHIPPED_POLICIES = {m: f"runs/{m}/policy.pt" for m in ("hmamp", "clone", "rl-noamp")}
+SHIPPED_POLICIES = {m: f"runs/{m}/policy.pt" for m in LEARNED_METHODS}
 FORCE_WINDOW = 10  # control steps before the knock kept in the force trace
 
 # (key, label, unit, scale for display); every metric of metrics.TrialMetrics, in table order.
