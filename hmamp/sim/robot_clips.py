@@ -21,10 +21,9 @@ import dataclasses
 import mujoco
 import numpy as np
 
-from hmamp.motion.clip import ROLES, Clip
+from hmamp.motion.clip import FUNCTION, ROLES, Clip
 from hmamp.motion.dataset import clip_features
 from hmamp.sim import gen3
-from hmamp.sim.scene import KEYPOINT_SITES
 from hmamp.sim.scripted import solve_ik
 from hmamp.sim.start_poses import tool_pitch
 
@@ -32,7 +31,6 @@ NUM_RADII = 4  # nail distances across the region the clips are played at
 MAX_HEAD_ERROR = 0.07  # m: a clip the arm cannot follow closer than this at a radius is left out there
 # the clip's roles -> the arm's keypoint sites (hip and shoulder both the arm's pivot)
 ROLE_SITES = dict(zip(ROLES, ("kp_pivot", "kp_pivot", "kp_elbow", "kp_wrist", "grasp", "handle", "mid", "head")))
-assert set(ROLE_SITES.values()) == set(KEYPOINT_SITES)
 
 
 def arm_poses(model: mujoco.MjModel, head_targets: np.ndarray, pitches: np.ndarray) -> np.ndarray:
@@ -58,13 +56,15 @@ def site_positions(model: mujoco.MjModel, poses: np.ndarray) -> np.ndarray:
     return out
 
 
-def gen3_clip(model: mujoco.MjModel, clip: Clip, radius: float, nail_head_z: float) -> Clip:
+def gen3_clip(model: mujoco.MjModel, clip: Clip, radius: float, nail_head_z: float) -> tuple[Clip, float]:
     """``clip`` played by the arm on a nail ``radius`` m from the base on +x, its head at
-    ``nail_head_z`` m: the same frame times, the arm's own keypoints (see the module docstring)."""
+    ``nail_head_z`` m: the same frame times, the arm's own keypoints (see the module docstring);
+    and the largest distance (m) between the arm's head and the clip's over the frames."""
     f = clip_features(clip, clip.frame_duration)  # the clip's own frames, in its strike plane
     targets = np.array([radius, 0.0, nail_head_z]) + f[:, 14:17]
     keypoints = site_positions(model, arm_poses(model, targets, tool_pitch(f[:, 6:9])))
-    return dataclasses.replace(clip, name=f"{clip.name} (Gen3, nail at {radius:.2f} m)", keypoints=keypoints)
+    error = float(np.linalg.norm(keypoints[:, FUNCTION] - targets, axis=1).max())
+    return dataclasses.replace(clip, name=f"{clip.name} (Gen3, nail at {radius:.2f} m)", keypoints=keypoints), error
 
 
 def gen3_clips(model: mujoco.MjModel, env_cfg, clips: list[Clip], num_radii: int = NUM_RADII) -> list[Clip]:
@@ -80,14 +80,10 @@ def gen3_clips(model: mujoco.MjModel, env_cfg, clips: list[Clip], num_radii: int
     radii = np.linspace(x_lo, np.hypot(x_hi, y_far), num_radii)
     out = []
     for clip in clips:
-        played = [gen3_clip(model, clip, float(r), NAIL_HEAD_Z) for r in radii]
-        played = [p for p in played if head_error(p, clip) <= MAX_HEAD_ERROR]
+        played = [p for p, error in (gen3_clip(model, clip, float(r), NAIL_HEAD_Z) for r in radii)
+                  if error <= MAX_HEAD_ERROR]
         if not played:
             raise ValueError(f"the arm cannot follow clip {clip.name!r} within {MAX_HEAD_ERROR} m at any nail")
         out += [dataclasses.replace(p, weight=clip.weight / len(played)) for p in played]
     return out
 
-
-def head_error(played: Clip, clip: Clip) -> float:
-    """The largest distance (m) between the head paths to the strike of ``played`` and ``clip``."""
-    return float(np.linalg.norm(played.head_path_to_strike() - clip.head_path_to_strike(), axis=1).max())
