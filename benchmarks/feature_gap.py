@@ -23,7 +23,6 @@ from hmamp.motion.clip import reference_clips
 from hmamp.motion.dataset import clip_features
 from hmamp.motion.features import amp_features
 from hmamp.sim.env import EnvConfig, HammerEnv
-from hmamp.sim.robot_clips import gen3_clips
 from hmamp.sim.start_poses import motion_start_poses
 
 COLUMNS = ("upper_x", "upper_y", "upper_z", "fore_x", "fore_y", "fore_z", "tool_x", "tool_y", "tool_z",
@@ -66,17 +65,13 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--motions", nargs="+", default=[], help="clip files or folders (default: the built-in clip)")
     p.add_argument("--time-scale", type=float, default=5.0, help="the clips played this many times slower")
-    p.add_argument("--arm", choices=("human", "gen3"), default="human",
-                   help="the clips as retargeted, or as the Gen3 plays them (motion.arm)")
     p.add_argument("--policy", help="also a policy's rollouts from the home pose")
     p.add_argument("--envs", type=int, default=256)
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args()
     clips = reference_clips(args.motions)
-    arms = {"starts": start_pose_features(clips, args.time_scale, args.envs, args.seed)}
-    if args.arm == "gen3":
-        clips = gen3_clips(HammerEnv(EnvConfig(num_envs=1, threads=1)).model, EnvConfig(), clips)
     ref = np.concatenate([clip_features(c, EnvConfig().control_dt / args.time_scale) for c in clips])
+    arms = {"starts": start_pose_features(clips, args.time_scale, args.envs, args.seed)}
     if args.policy:
         arms["policy"] = policy_features(args.policy, min(args.envs, 64), args.seed)
     print(f"{'column':8s} {'clips mean±std [min, max]':>28s}" + "".join(f" | {k + ' mean±std':>16s}   sep" for k in arms))

@@ -92,9 +92,6 @@ class MotionConfig:
         upswing_height: m; the clips start where the head, winding up, first stands this high
             above the strike point (0 = whole clips). The published clips start with the hammer
             on the nail; the arm starts 0.275 m above it.
-        arm: whose arm the discriminator's reference clips show: "human", the clips' keypoints
-            as retargeted (the paper's direct mapping); "gen3", the Gen3's own arm moving the
-            clips' hammer (:mod:`hmamp.sim.robot_clips`), a swing the arm can match.
     """
 
     clips: list[str] = field(default_factory=list)
@@ -102,7 +99,6 @@ class MotionConfig:
     features: str = "all"
     time_scale: float = 1.0
     upswing_height: float = 0.0
-    arm: str = "human"
 
 
 @dataclass
@@ -235,7 +231,6 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (m.time_scale > 0, "motion.time_scale", "must be > 0"),
         (m.upswing_height >= 0, "motion.upswing_height", "must be >= 0 (m)"),
         (m.features in AMP_FEATURE_SETS, "motion.features", "must be 'all', 'tool', 'swing' or 'head'"),
-        (m.arm in ("human", "gen3"), "motion.arm", "must be 'human' or 'gen3'"),
         (bc.steps >= 0 and bc.episodes >= 1, "bc.steps", "bc.steps must be >= 0 and bc.episodes >= 1"),
         (bc.anchor_steps >= 0 and bc.anchor_learning_rate > 0, "bc.anchor_steps",
          "bc.anchor_steps must be >= 0 and bc.anchor_learning_rate > 0"),

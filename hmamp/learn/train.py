@@ -25,7 +25,6 @@ from hmamp.learn.logger import METRICS_FILE, MetricsCSV
 from hmamp.learn.runner import CHECKPOINT_FILE, AMPRunner
 from hmamp.motion.clip import reference_clips
 from hmamp.sim.env import HammerEnv
-from hmamp.sim.robot_clips import gen3_clips
 from hmamp.sim.start_poses import motion_start_poses
 
 CONFIG_FILE = "config.yaml"
@@ -59,8 +58,6 @@ def make_runner(cfg: TrainConfig, out_dir: str | Path | None = None, progress: b
     env = HammerEnv(dataclasses.replace(cfg.env, reward_gamma=cfg.ppo.gamma), seed=seed)
     if cfg.env.start_pose_fraction > 0:  # reference state initialisation from the clips
         env.set_start_poses(motion_start_poses(env.model, env.cfg, clips, cfg.motion.time_scale))
-    if cfg.motion.arm == "gen3" and clips:  # the discriminator's reference on the arm's own links
-        clips = gen3_clips(env.model, env.cfg, clips)
     return AMPRunner(cfg, env, clips, device, out_dir, progress, ranks)
 
 
