@@ -87,7 +87,8 @@ def prior() -> TrainConfig:
     on the arm's columns the Gen3 cannot hold its arm as the retargeted person does. A
     gradient penalty of 100 (seeds 0-3), a slower discriminator, a style paid relative to its
     mean, starts at the clip's phase and features without the arm (seeds 0, 1, 4) measured no
-    better.
+    better; nor did the clips replayed on the Gen3's own arm (matchable, so no saturation, and no
+    wind-up on seeds 1, 2) or a 100x decay on the discriminator's output layer (seeds 1-3).
     """
     # 800 iterations (2.5 M env steps, about 10 minutes on one core): what the seeds were measured at
     cfg = TrainConfig(num_iterations=800, env=EnvConfig(
