@@ -41,7 +41,7 @@ from hmamp.learn.config import rl_noamp, validate
 from hmamp.learn.policy import load_policy
 from hmamp.learn.presets import preset
 from hmamp.learn.runner import AMPRunner
-from hmamp.learn.train import start_run
+from hmamp.learn.train import CONFIG_FILE, load_config, resume_run, start_run
 
 MOTIONS = Path(__file__).resolve().parents[2] / "shared/datasets/hammer_motions"
 SUCCESS_GOAL = 0.95
@@ -78,12 +78,17 @@ def evaluate(runner: AMPRunner, out: Path, trials: int, seed: int, humans) -> di
 
 
 def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, trials: int, seed: int, humans,
-                       stop_when=None, label: str = "") -> tuple[list[dict], dict[str, float]]:
-    """Train for ``minutes`` of training wall time, evaluating every ``eval_minutes`` (and at the end)."""
-    runner = start_run(cfg, out, progress=False)  # a full run folder: config, checkpoints, metrics.csv
+                       stop_when=None, label: str = "", resume: bool = False) -> tuple[list[dict], dict[str, float]]:
+    """Train until ``minutes`` of training wall time, evaluating every ``eval_minutes`` (and at the end).
+
+    ``resume``: continue the run in ``out`` from its checkpoint (its own config; the minutes count
+    the run's training time in all sessions).
+    """
+    # a full run folder: config, checkpoints, metrics.csv
+    runner = resume_run(out, progress=False) if resume else start_run(cfg, out, progress=False)
     evals: list[dict] = []
-    env_s = 0.0
-    next_eval = eval_minutes * 60.0
+    env_s, steps_before = 0.0, runner.total_steps
+    next_eval = (np.floor(runner.elapsed_s / (eval_minutes * 60.0)) + 1) * eval_minutes * 60.0
     while runner.elapsed_s < minutes * 60.0:
         stats = runner.step()
         runner.log(stats)
@@ -104,7 +109,7 @@ def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, tria
     runner.export(out / "policy.pt")
     throughput = {
         "train_steps_per_s": runner.total_steps / max(runner.elapsed_s, 1e-9),
-        "env_only_steps_per_s": runner.total_steps / max(env_s, 1e-9),
+        "env_only_steps_per_s": (runner.total_steps - steps_before) / max(env_s, 1e-9),
     }
     throughput["ratio"] = throughput["train_steps_per_s"] / throughput["env_only_steps_per_s"]
     return evals, throughput
@@ -129,19 +134,27 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--baseline-set", action="append", default=[], metavar="KEY=VALUE",
                    help="overrides for the baseline run only (e.g. ppo.init_std=0.3)")
     p.add_argument("--full", action="store_true", help="train the whole budget even once the skill is reached")
+    p.add_argument("--resume", action="store_true",
+                   help="continue --out's HMAMP run from its checkpoint until --minutes of training in all "
+                        "(the run's own config; needs --baseline-frechet, takes no --set)")
     p.add_argument("--out", default="runs/time_to_skill")
     p.add_argument("--json", help="write the figures here")
     args = p.parse_args(argv)
     if not args.human_from >= 0:
         p.error(f"--human-from must be a height >= 0 m, got {args.human_from}")
+    if args.resume and (args.baseline_frechet is None or args.set):
+        p.error("--resume continues a run with its own config and no baseline run: give --baseline-frechet, no --set")
 
-    cfg = config_io.override(preset(args.preset), args.set)
-    cfg.motion.clips = list(args.motions)
-    cfg.num_iterations = 10**9  # the budget is wall time
+    out = Path(args.out)
+    if args.resume:
+        cfg = load_config(out / "hmamp" / CONFIG_FILE)
+    else:
+        cfg = config_io.override(preset(args.preset), args.set)
+        cfg.motion.clips = list(args.motions)
+        cfg.num_iterations = 10**9  # the budget is wall time
     validate(cfg)
     reference = args.reference or args.motions
     humans = ev.human_reference(reference, args.human_from)
-    out = Path(args.out)
     report: dict = {"preset": args.preset, "overrides": args.set, "baseline": args.baseline,
                     "baseline_overrides": args.baseline_set,
                     "minutes": args.minutes, "trials": args.trials,
@@ -167,7 +180,8 @@ def main(argv: list[str] | None = None) -> int:
 
     t0 = time.time()
     evals, tp = train_and_evaluate(cfg, out / "hmamp", args.minutes, args.eval_minutes, args.trials, args.seed,
-                                   humans, stop_when=None if args.full else skilled, label="hmamp")
+                                   humans, stop_when=None if args.full else skilled, label="hmamp",
+                                   resume=args.resume)
     reached = next((e for e in evals if skilled(e)), None)
     swinging = next((e for e in evals if knocks_with_swing(e)), None)
     report["hmamp"] = {"evaluations": evals, "throughput": tp, "wall_minutes_with_eval": (time.time() - t0) / 60}
