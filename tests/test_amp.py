@@ -177,3 +177,19 @@ def test_pad_reference_pads_the_reference_batch_as_the_policy_batch():
     plain = AMP(3, 4, toy_reference, hidden_dims=(16, 8), num_updates=1, batch_size=64, replay_size=100)
     plain.record(torch.randn(100, 3, 4))
     plain.update()  # a one-argument reference sampler still works without pad_reference
+
+
+def test_max_margin_holds_the_discriminator_short_of_saturation():
+    def train(max_margin: float) -> list[dict]:
+        torch.manual_seed(0)
+        amp = AMP(3, 4, toy_reference, hidden_dims=(64, 32), learning_rate=1e-3, num_updates=1, batch_size=128,
+                  replay_size=1000, grad_penalty=1.0, max_margin=max_margin)
+        amp.record(-1.0 + 0.1 * torch.randn(1000, 3, 4))
+        return [amp.update() for _ in range(80)]
+
+    free, held = train(0.0), train(1.0)
+    assert all(s["stepped"] == 1.0 for s in free)
+    assert free[-1]["D_ref"] - free[-1]["D_policy"] > 1.5
+    skipped = [s for s in held if s["stepped"] == 0.0]
+    assert skipped and all(s["D_ref"] - s["D_policy"] > 1.0 for s in skipped)
+    assert held[-1]["D_ref"] - held[-1]["D_policy"] < 1.3  # one step past the margin at most

@@ -33,7 +33,7 @@ FIELDS = {
     "motion": ["clips", "history", "features", "time_scale", "upswing_height"],
     "amp": ["hidden_dims", "activation", "normalize_inputs", "learning_rate", "weight_decay_trunk",
             "weight_decay_head", "grad_penalty", "num_updates", "batch_size", "replay_size", "gamma_d",
-            "pad_reference"],
+            "pad_reference", "max_margin"],
     "bc": ["steps", "episodes", "learning_rate", "gain", "fade_steps", "noise", "critic_iterations", "anchor_steps",
            "anchor_learning_rate"],
 }

@@ -88,6 +88,7 @@ class DiscLoss:
     grad_penalty: torch.Tensor  # E_ref[||grad_x D||^2] (before the w_gp / 2 factor)
     d_ref: torch.Tensor  # mean D on reference samples
     d_policy: torch.Tensor  # mean D on policy samples
+    stepped: float = 1.0  # 1 if the gradient step was taken (AMP.max_margin), else 0
 
 
 def disc_loss(disc: Discriminator, ref: torch.Tensor, policy: torch.Tensor, w_gp: float) -> DiscLoss:
@@ -175,6 +176,8 @@ class AMP:
             the arm does.
         ranks: the training processes; the gradients are averaged over them
             (:mod:`hmamp.learn.distributed`), each rank drawing its own batches.
+        max_margin: skip a step whose batch D already tells apart by more than this (mean D on
+            the reference minus on the policy, over the ranks); 0: never skip.
     """
 
     def __init__(
@@ -196,6 +199,7 @@ class AMP:
         device: str = "cpu",
         pad_reference: bool = False,
         ranks: distributed.Ranks = distributed.SINGLE,
+        max_margin: float = 0.0,
     ) -> None:
         self.input_dim = window_frames * feature_dim
         self.sample_reference = sample_reference
@@ -211,6 +215,7 @@ class AMP:
         self.device = device
         self.pad_reference = pad_reference
         self.ranks = ranks
+        self.max_margin = max_margin
 
     @torch.no_grad()
     def style_reward(self, windows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -225,7 +230,8 @@ class AMP:
 
     def update(self) -> dict[str, float]:
         """``num_updates`` gradient steps on reference vs replayed policy windows; mean loss terms."""
-        sums = {"disc_loss": 0.0, "disc_loss_ref": 0.0, "disc_loss_policy": 0.0, "grad_penalty": 0.0, "D_ref": 0.0, "D_policy": 0.0}
+        sums = {"disc_loss": 0.0, "disc_loss_ref": 0.0, "disc_loss_policy": 0.0, "grad_penalty": 0.0, "D_ref": 0.0,
+                "D_policy": 0.0, "stepped": 0.0}
         if self.replay.size == 0 or self.num_updates == 0:
             return {}
         self.disc.train()
@@ -240,18 +246,22 @@ class AMP:
                 ("grad_penalty", terms.grad_penalty),
                 ("D_ref", terms.d_ref),
                 ("D_policy", terms.d_policy),
+                ("stepped", terms.stepped),
             ):
                 sums[key] += float(value)
         return {k: v / self.num_updates for k, v in sums.items()}
 
     def train_step(self, ref: torch.Tensor, policy: torch.Tensor) -> DiscLoss:
-        """One gradient step on flattened reference and policy windows (n, input_dim); then the
-        normaliser takes both batches."""
+        """One gradient step on flattened reference and policy windows (n, input_dim), unless D
+        already tells them apart by more than ``max_margin``; then the normaliser takes both batches."""
         terms = disc_loss(self.disc, ref, policy, self.grad_penalty)
-        self.optimizer.zero_grad()
-        terms.total.backward()
-        distributed.average_gradients(self.disc.parameters(), self.ranks)
-        self.optimizer.step()
+        margin = distributed.mean_stats({"margin": float(terms.d_ref - terms.d_policy)}, self.ranks)["margin"]
+        terms.stepped = float(self.max_margin <= 0.0 or margin <= self.max_margin)
+        if terms.stepped:
+            self.optimizer.zero_grad()
+            terms.total.backward()
+            distributed.average_gradients(self.disc.parameters(), self.ranks)
+            self.optimizer.step()
         self.disc.update_normalization(ref, policy)
         return terms
 

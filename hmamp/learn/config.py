@@ -120,6 +120,10 @@ class AMPConfig:
         pad_reference: pad reference windows as the policy's are at an episode start (its
             first frame repeated), in the same proportion: otherwise the padding alone tells
             the policy's first H windows apart (:class:`hmamp.learn.amp.AMP`).
+        max_margin: skip a gradient step whose batch the discriminator already tells apart by
+            more than this (mean D on the clips minus mean D on the policy; D's targets are +1
+            and -1, so 2 is full confidence). Holds the style reward at the strength it had when
+            the arm learned to wind up, instead of letting it fade as D saturates. 0: off.
     """
 
     hidden_dims: tuple[int, ...] = (1024, 512)
@@ -134,6 +138,7 @@ class AMPConfig:
     replay_size: int = 100_000
     gamma_d: float = 0.25
     pad_reference: bool = True
+    max_margin: float = 0.0
 
 
 @dataclass
@@ -241,6 +246,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (a.replay_size >= 1, "amp.replay_size", "must be >= 1"),
         (a.batch_size >= 1, "amp.batch_size", "must be >= 1"),
         (a.num_updates >= 0, "amp.num_updates", "must be >= 0"),
+        (0.0 <= a.max_margin <= 2.0, "amp.max_margin", "must be in [0, 2] (0: off)"),
         (len(a.hidden_dims) >= 1, "amp.hidden_dims", "needs at least one layer"),
         (len(p.actor_hidden_dims) >= 1, "ppo.actor_hidden_dims", "needs at least one layer"),
         (len(p.critic_hidden_dims) >= 1, "ppo.critic_hidden_dims", "needs at least one layer"),

@@ -69,7 +69,7 @@ class StyleReward:
         self.amp = AMP(
             m.history + 1, len(self.feature_index), self.sample_reference, a.hidden_dims, a.activation,
             a.normalize_inputs, a.learning_rate, a.weight_decay_trunk, a.weight_decay_head, a.grad_penalty,
-            a.num_updates, a.batch_size, a.replay_size, a.gamma_d, device, a.pad_reference, ranks,
+            a.num_updates, a.batch_size, a.replay_size, a.gamma_d, device, a.pad_reference, ranks, a.max_margin,
         )
         self.history: torch.Tensor | None = None  # (N, H + 1, F): each env's last frames
         self.windows: torch.Tensor | None = None  # (T, N, H + 1, F): this rollout's transitions
