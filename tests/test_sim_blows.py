@@ -127,19 +127,3 @@ def test_a_knock_before_the_beat_is_a_failure_that_pays_nothing():
     _, early = run(int(end.max()) + 5)  # the same strike, now before the beat
     assert early["failure"].all() and not early["success"].any()
     assert (early["force"] == 0).all() and (early["knocks"] == 0).all()
-
-
-def test_the_distance_term_can_wait_for_the_beat():
-    beat = 4
-    terms = []
-    for from_beat in (False, True):
-        cfg = EnvConfig(num_envs=2, threads=1, randomize=False, obs_noise=False, strike_after_steps=beat,
-                        distance_from_beat=from_beat, max_blows=0, action_mode="cartesian")
-        env = HammerEnv(cfg, seed=0)
-        env.reset(nail_xy=NAILS)
-        zero = np.zeros((2, env.action_dim), np.float32)  # the head held still
-        terms.append(np.array([env.step(zero)[4]["reward_terms"]["distance"] for _ in range(beat + 2)]))
-    always, from_beat = terms
-    assert (always > 0).all()
-    assert (from_beat[:beat] == 0).all()  # control steps 0 .. beat-1: before the beat
-    np.testing.assert_allclose(from_beat[beat:], always[beat:])

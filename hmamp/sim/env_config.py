@@ -52,9 +52,6 @@ class EnvConfig:
             control step (0-based) is a failure (the episode ends, no force term). 0 turns it off.
         reward_gamma: the learner's discount, for the budget; the trainer sets it to PPO's.
         w_distance: weight of r_d = 1 - tanh(d).
-        distance_from_beat: pay r_d only from the beat (``strike_after_steps``) on. Before the
-            beat the task has no place for the head; paid there, r_d makes every wind-up cost
-            the head's distance from the nail, and once the style fades that price wins.
         w_torque: penalty per (N*m)^2, summed over joints.
         w_action_rate: penalty per squared action change.
         w_termination: penalty on a failure.
@@ -100,7 +97,6 @@ class EnvConfig:
     strike_after_steps: int = 0
     reward_gamma: float = 0.99
     w_distance: float = 1.0
-    distance_from_beat: bool = False
     w_torque: float = 0.0
     w_action_rate: float = 0.0
     w_termination: float = 0.0
@@ -125,8 +121,6 @@ def check_config(cfg: EnvConfig) -> EnvConfig:
         (cfg.null_gain >= 0, "env.null_gain", "must be >= 0 (1/s)"),
         (cfg.force_budget_steps >= 0, "env.force_budget_steps", "must be >= 0"),
         (cfg.strike_after_steps >= 0, "env.strike_after_steps", "must be >= 0"),
-        (not cfg.distance_from_beat or cfg.strike_after_steps > 0, "env.distance_from_beat",
-         "needs env.strike_after_steps > 0"),
         (cfg.max_blows >= 0, "env.max_blows", "must be >= 0 (0 = until the time limit)"),
         (cfg.clear_height >= 0, "env.clear_height", "must be >= 0 (m)"),
         (0.0 <= cfg.start_pose_fraction <= 1.0, "env.start_pose_fraction", "must be in [0, 1]"),
