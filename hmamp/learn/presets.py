@@ -90,7 +90,7 @@ def prior() -> TrainConfig:
     better; nor did the clips replayed on the Gen3's own arm (matchable, so no saturation, and no
     wind-up on seeds 1, 2) or a 100x decay on the discriminator's output layer (seeds 1-3).
     """
-    # 800 iterations (2.5 M env steps, about 10 minutes on one core): what the seeds were measured at
+    # 800 iterations (2.5 M env steps; 10-20 minutes on one core, by machine): what the seeds were measured at
     cfg = TrainConfig(num_iterations=800, env=EnvConfig(
         num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE, action_mode="cartesian",
         force_budget_steps=150, strike_after_steps=75, start_pose_fraction=0.5, start_pose_velocity=True))
