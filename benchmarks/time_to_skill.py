@@ -155,7 +155,8 @@ def main(argv: list[str] | None = None) -> int:
     validate(cfg)
     reference = args.reference or args.motions
     humans = ev.human_reference(reference, args.human_from)
-    report: dict = {"preset": args.preset, "overrides": args.set, "baseline": args.baseline,
+    report: dict = {"preset": None if args.resume else args.preset, "resumed": args.resume,
+                    "overrides": args.set, "baseline": args.baseline,
                     "baseline_overrides": args.baseline_set,
                     "minutes": args.minutes, "trials": args.trials,
                     "human_from_m": args.human_from,
