@@ -87,7 +87,7 @@ def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, tria
     # a full run folder: config, checkpoints, metrics.csv
     runner = resume_run(out, progress=False) if resume else start_run(cfg, out, progress=False)
     evals: list[dict] = []
-    env_s, steps_before = 0.0, runner.total_steps
+    env_s, steps_before, seconds_before = 0.0, runner.total_steps, runner.elapsed_s  # this session's throughput
     next_eval = (np.floor(runner.elapsed_s / (eval_minutes * 60.0)) + 1) * eval_minutes * 60.0
     while runner.elapsed_s < minutes * 60.0:
         stats = runner.step()
@@ -108,7 +108,7 @@ def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, tria
     runner.save()
     runner.export(out / "policy.pt")
     throughput = {
-        "train_steps_per_s": runner.total_steps / max(runner.elapsed_s, 1e-9),
+        "train_steps_per_s": (runner.total_steps - steps_before) / max(runner.elapsed_s - seconds_before, 1e-9),
         "env_only_steps_per_s": (runner.total_steps - steps_before) / max(env_s, 1e-9),
     }
     throughput["ratio"] = throughput["train_steps_per_s"] / throughput["env_only_steps_per_s"]
