@@ -255,8 +255,9 @@ class AMP:
         """One gradient step on flattened reference and policy windows (n, input_dim), unless D
         already tells them apart by more than ``max_margin``; then the normaliser takes both batches."""
         terms = disc_loss(self.disc, ref, policy, self.grad_penalty)
-        margin = distributed.mean_stats({"margin": float(terms.d_ref - terms.d_policy)}, self.ranks)["margin"]
-        terms.stepped = float(self.max_margin <= 0.0 or margin <= self.max_margin)
+        if self.max_margin > 0.0:  # the margin is a host sync (and a gather over ranks): only when asked for
+            margin = distributed.mean_stats({"margin": float(terms.d_ref - terms.d_policy)}, self.ranks)["margin"]
+            terms.stepped = float(margin <= self.max_margin)
         if terms.stepped:
             self.optimizer.zero_grad()
             terms.total.backward()
