@@ -34,7 +34,6 @@ import numpy as np
 from hmamp import config as config_io
 from hmamp.errors import UserError
 from hmamp.eval import evaluate as ev
-from hmamp.eval.commands import ARM_START_HEIGHT
 from hmamp.eval.metrics import BACKSWING_RISE, frechet_floor
 from hmamp.fileio import write_json
 from hmamp.learn.config import rl_noamp, validate
@@ -42,6 +41,7 @@ from hmamp.learn.policy import load_policy
 from hmamp.learn.presets import preset
 from hmamp.learn.runner import AMPRunner
 from hmamp.learn.train import CONFIG_FILE, load_config, resume_run, start_run
+from hmamp.motion.clip import ARM_START_HEIGHT
 
 MOTIONS = Path(__file__).resolve().parents[2] / "shared/datasets/hammer_motions"
 SUCCESS_GOAL = 0.95

@@ -23,8 +23,8 @@ def positive_int(name: str):
     return parse
 
 
-def finite_float(name: str):
-    """An argparse type: a finite number for option ``name``."""
+def finite_float(name: str, minimum: float | None = None):
+    """An argparse type: a finite number for option ``name``, at least ``minimum`` if given."""
     def parse(text: str) -> float:
         try:
             v = float(text)
@@ -32,6 +32,8 @@ def finite_float(name: str):
             raise UserError(f"expected a number, got {text!r}", name) from None
         if not math.isfinite(v):
             raise UserError(f"must be finite, got {text}", name)
+        if minimum is not None and v < minimum:
+            raise UserError(f"must be at least {minimum:g}, got {text}", name)
         return v
 
     return parse

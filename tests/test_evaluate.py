@@ -198,7 +198,7 @@ def test_a_policy_is_evaluated_with_the_action_mapping_it_was_trained_with(tmp_p
 
 def test_the_default_human_from_is_where_the_arm_starts():
     """Fréchet distances compare the robot's path with the human's from the same height."""
-    from hmamp.eval.commands import ARM_START_HEIGHT
+    from hmamp.motion.clip import ARM_START_HEIGHT
     from hmamp.sim.env import EnvConfig, HammerEnv
 
     env = HammerEnv(EnvConfig(num_envs=1, randomize=False, obs_noise=False, threads=1))

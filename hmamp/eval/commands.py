@@ -5,21 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hmamp.cli_args import check_output_file, positive_int
+from hmamp.cli_args import check_output_file, finite_float, positive_int
 from hmamp.errors import UserError
-
-# m: the Gen3 home pose holds the hammer head this high above the nail head (a test checks it)
-ARM_START_HEIGHT = 0.275
-
-
-def _metres(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise UserError(f"expected a height in metres, got {text!r}", "--human-from") from None
-    if not (v >= 0 and v < float("inf")):
-        raise UserError(f"must be a finite height >= 0 m, got {text}", "--human-from")
-    return v
+from hmamp.eval.methods import METHODS
+from hmamp.motion.clip import ARM_START_HEIGHT
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -69,7 +58,7 @@ def add_evaluate_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--reference", "--motions", dest="reference", nargs="+", metavar="PATH",
                    help="human clips the Frechet distances are measured against (default: built-in); "
                         "give clips not used in training for a held-out figure")
-    p.add_argument("--human-from", type=_metres, default=ARM_START_HEIGHT, metavar="M",
+    p.add_argument("--human-from", type=finite_float("--human-from", minimum=0.0), default=ARM_START_HEIGHT, metavar="M",
                    help="compare with the human head paths from where the wind-up first reaches M metres above the "
                         f"strike point (default {ARM_START_HEIGHT}: where the arm starts; 0: the whole clips, "
                         "which start on the nail)")
@@ -82,7 +71,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Evaluate a method on N random nail placements (the same for every method given the seed). "
         "Randomization and observation noise are on as in training unless --clean.",
     )
-    p.add_argument("--method", required=True, choices=("hmamp", "clone", "rl-noamp", "dppcp"),
+    p.add_argument("--method", required=True, choices=METHODS,
                    help="hmamp: the motion prior alone; clone: the clone accelerator (beyond the paper)")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--run", metavar="DIR", help="training run folder (its policy.pt or newest checkpoint)")

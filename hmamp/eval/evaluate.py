@@ -21,11 +21,10 @@ from scipy import stats
 
 from hmamp.errors import UserError
 from hmamp.eval import metrics
+from hmamp.eval.methods import LEARNED_METHODS, METHODS
 from hmamp.motion.features import HEAD, PIVOT, strike_plane_rotation
 from hmamp.progress import bar
 
-LEARNED_METHODS = ("hmamp", "clone", "rl-noamp")  # each ships a policy in data/runs/<method>/
-METHODS = (*LEARNED_METHODS, "dppcp")
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 SHIPPED_POLICIES = {m: f"runs/{m}/policy.pt" for m in LEARNED_METHODS}
 FORCE_WINDOW = 10  # control steps before the knock kept in the force trace

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from hmamp.errors import UserError
 from hmamp.learn.config import TrainConfig
+from hmamp.motion.clip import ARM_START_HEIGHT
 from hmamp.sim.env import EnvConfig
 
 FORCE_SCALE = 500.0  # N, F_d of the CPU recipes (SPEC: 100 N, which every knock saturates)
@@ -47,7 +48,7 @@ def clone() -> TrainConfig:
     cfg = TrainConfig(num_iterations=500, env=EnvConfig(num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE,
                                                          action_mode="cartesian", force_budget_steps=60))
     cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 40.0, 2e-5, 1
-    cfg.motion.features, cfg.motion.history, cfg.motion.upswing_height, cfg.motion.time_scale = "head", 40, 0.275, 3.0
+    cfg.motion.features, cfg.motion.history, cfg.motion.upswing_height, cfg.motion.time_scale = "head", 40, ARM_START_HEIGHT, 3.0
     cfg.style_payout, cfg.style_weight = "knock", 12.0
     cfg.bc.steps, cfg.bc.anchor_steps, cfg.bc.anchor_learning_rate = 1000, 1, 1e-5
     cfg.ppo.init_std, cfg.ppo.noise_correlation, cfg.ppo.learning_rate = 0.1, 0.9, 2e-5

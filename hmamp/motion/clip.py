@@ -52,6 +52,9 @@ ANGLE_COLUMNS = [
     "ang_hammer_x", "ang_hammer_z", "ang_hammerHandleMid_elbWrt", "ang_elbWrt_hipElb",
 ]
 REQUIRED_KEYS = ("FrameDuration", "MotionLength", "DataF", "Frames")
+# m: the Gen3 home pose holds the hammer head this high above the nail head (tests/test_evaluate.py
+# checks it); where an arm from home can first meet a clip (``Clip.from_upswing_height``)
+ARM_START_HEIGHT = 0.275
 MIN_FRAMES = 3
 
 _DATA_DIR = Path(__file__).resolve().parents[1] / "data"
@@ -104,7 +107,7 @@ class Clip:
         ``height`` m above the strike point (the top itself if it never rises that high).
 
         A person may start with the hammer resting on the nail; an arm that starts higher (the
-        Gen3's home pose holds the head 0.275 m above the nail) can only meet the clip from there.
+        Gen3's home pose holds the head :data:`ARM_START_HEIGHT` above the nail) can only meet the clip from there.
         ``height <= 0`` keeps the whole clip.
         """
         if height <= 0:
