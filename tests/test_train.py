@@ -326,22 +326,6 @@ def test_style_payout_step_pays_an_episode_its_blows_end_the_rest_at_its_mean_st
     torch.testing.assert_close(runner.style._end_payouts(r_s, info, beta=0.4), expected)
 
 
-def test_style_knock_gain_pays_a_knock_its_force_term_times_the_mean_style():
-    cfg = config_io.override(tiny_config(0.4, num_envs=2), ["env.episode_steps=10", "style_knock_gain=0.5"])
-    runner = make_runner(cfg, progress=False)
-    runner.style.restart()
-    r_s = torch.tensor([[0.2, 0.5], [0.6, 0.5]])
-    knock = np.array([[False, False], [True, True]])
-    force = np.array([[0.0, 0.0], [150.0, 80.0]])  # both knock in step 2; env 1 goes on
-    ended = np.array([[False, False], [True, False]])
-    rest = np.array([[0.0, 0.0], [7.5, 0.0]])
-    info = [({"knock": knock[t], "rest": rest[t], "reward_terms": {"force": force[t]}}, ended[t]) for t in range(2)]
-    expected = torch.tensor([[0.0, 0.0], [0.4 * 0.4 * 7.5 + 0.4 * 0.5 * 0.4 * 150.0, 0.4 * 0.5 * 0.5 * 80.0]])
-    torch.testing.assert_close(runner.style._end_payouts(r_s, info, beta=0.4), expected)
-    with pytest.raises(UserError, match="style_knock_gain"):
-        make_runner(config_io.override(tiny_config(0.4), ["style_knock_gain=-1"]), progress=False)
-
-
 def test_recorded_windows_carry_their_episode_start_padding():
     """The padding count stored with each policy window is exactly its repeated first frame."""
     cfg = config_io.override(tiny_config(num_envs=4), ["motion.history=8", "env.episode_steps=20", "num_steps_per_env=24"])

@@ -192,10 +192,6 @@ class TrainConfig:
             gamma^k (L the step limit), inside the env's strike time budget undiscounted like
             the force term: a held wind-up then earns nothing. "beat": every step before
             ``env.strike_after_steps``, after it only at the end by the blows (:mod:`hmamp.learn.style`).
-        style_knock_gain: k >= 0; with any payout, a knock also pays beta_s * k * m * r_f (m the
-            episode's mean style so far, r_f that knock's force term): a more human-like swing makes
-            the knock itself worth more, in the knock's own units, so the style does not fade
-            against the task once the arm knocks. 0 = off; nothing at ``style_weight = 0``.
         reward_dt_scale: multiply the mixed reward by the control period (legged_gym; ``paper``).
         init_from: a training checkpoint whose actor and critic (with their observation
             normalisers and the action std) start this run ("" = random weights); its optimizer,
@@ -216,7 +212,6 @@ class TrainConfig:
     goal_weight: float = 0.6
     style_weight: float = 0.4
     style_payout: str = "step"
-    style_knock_gain: float = 0.0
     reward_dt_scale: bool = False
     init_from: str = ""
     device: str = "cpu"
@@ -234,7 +229,6 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.save_interval >= 1, "save_interval", "must be >= 1"),
         (cfg.style_weight >= 0, "style_weight", "must be >= 0"),
         (cfg.goal_weight >= 0, "goal_weight", "must be >= 0"),
-        (cfg.style_knock_gain >= 0, "style_knock_gain", "must be >= 0"),
         (cfg.style_payout in ("step", "beat", "knock"), "style_payout", "must be 'step', 'beat' or 'knock'"),
         (cfg.style_payout != "beat" or cfg.env.strike_after_steps > 0, "style_payout",
          "'beat' needs env.strike_after_steps > 0"),

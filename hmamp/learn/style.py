@@ -18,11 +18,6 @@ Payouts (``TrainConfig.style_payout``):
   ``beta_s * m * sum_{k<L} gamma^k`` (``m`` the episode's mean ``r_s``, ``L`` its step limit),
   times the env's strike time budget (:meth:`hmamp.sim.env.HammerEnv.knock_budget`, as the force
   term): a held wind-up earns nothing, and a more human-like swing makes the knock worth more.
-
-With ``TrainConfig.style_knock_gain = k > 0``, under any payout a knock also pays
-``beta_s * k * m * r_f``, ``r_f`` its force term (``info["reward_terms"]["force"]``): the style's
-share of the knock grows with the knock's own worth, where the per-step style is a fixed sum that
-the task's terms outgrow once the arm knocks.
 """
 
 from __future__ import annotations
@@ -147,9 +142,8 @@ class StyleReward:
     def _end_payouts(self, r_s: torch.Tensor, steps_info: list[tuple[dict, np.ndarray]], beta: float) -> torch.Tensor:
         """(T, N): what is paid at the episode's mean style ``m`` so far (module docstring): at
         each knock ``beta * m * budget * sum_{k<L} gamma^k`` ("knock"), at an end by the blows
-        ``beta * m * rest`` ("step", "beat"); with ``style_knock_gain`` k, at each knock also
-        ``beta * k * m * r_f``."""
-        gamma, steps_limit, gain = self.cfg.ppo.gamma, self.cfg.env.episode_steps, self.cfg.style_knock_gain
+        ``beta * m * rest`` ("step")."""
+        gamma, steps_limit = self.cfg.ppo.gamma, self.cfg.env.episode_steps
         whole_episode = (1.0 - gamma**steps_limit) / (1.0 - gamma)
         out = torch.zeros_like(r_s)
         for t, (info, done) in enumerate(steps_info):
@@ -162,8 +156,6 @@ class StyleReward:
                 out[t] = knock * beta * mean * budget * whole_episode
             else:
                 out[t] = beta * mean * torch.from_numpy(np.asarray(info["rest"])).float()
-            if gain > 0.0:
-                out[t] += beta * gain * mean * torch.from_numpy(np.asarray(info["reward_terms"]["force"])).float()
             ended = torch.from_numpy(done)
             self._style_sum[ended] = 0.0
             self._style_count[ended] = 0.0
