@@ -90,12 +90,13 @@ def prior() -> TrainConfig:
     mean, starts at the clip's phase and features without the arm (seeds 0, 1, 4) measured no
     better; nor did the clips replayed on the Gen3's own arm (matchable, so no saturation, and no
     wind-up on seeds 1, 2) or a 100x decay on the discriminator's output layer (seeds 1-3).
-    Nearest yet (not adopted: two seeds of three lose part of the wind-up): twice the envs with D
+    Nearest yet (not adopted: four seeds of five lose part of the wind-up): twice the envs with D
     held short of saturation (``--set env.num_envs=256 --set amp.max_margin=1.3``), at 3.7-4.2 M
     env steps seed 2 keeps 100 % knocks / 97 % backswing, seeds 1 and 3 reach 95 / 68 and 89 / 60 %
-    (docs/EXPERIMENTS.md, "what takes the wind-up away"); its style-0 control never winds up (0 %
-    on seeds 1-3 to 4.3 M env steps). A style weight of 3, or a knock paid more for its style,
-    measured worse (docs/EXPERIMENTS.md, "the style-0 control at 256 envs").
+    (docs/EXPERIMENTS.md, "what takes the wind-up away"); seeds 4 and 5 trade it by 4.1 M (100 / 0,
+    91 / 0); its style-0 control never winds up (0 % on seeds 1-3 to 4.3 M env steps). A style
+    weight of 3, or a knock paid more for its style, measured worse (docs/EXPERIMENTS.md, "the
+    style-0 control at 256 envs").
     """
     # 800 iterations (2.5 M env steps; 10-20 minutes on one core, by machine): what the seeds were measured at
     cfg = TrainConfig(num_iterations=800, env=EnvConfig(
