@@ -26,7 +26,29 @@ def test_parity_on_10000_observations(policy):
     _, meta = policy
     par = meta["parity"]
     assert par["observations"] == 10000 and par["random"] > 0 and par["recorded"] > 0
-    assert par["max_abs_diff"] <= 1e-5
+    assert (par["atol"], par["rtol"]) == (1e-5, 1e-5)
+    assert par["max_abs_diff"] <= 1e-4  # float32 rounding: the random observations' actions reach |a| of 20-40
+
+
+def test_a_graph_that_differs_is_refused_and_nothing_written(tmp_path, monkeypatch):
+    import copy
+
+    import torch
+
+    from hmamp.deploy import export as ex
+
+    real = ex.onnx_bytes
+
+    def nudged(trained):  # every action 1e-3 off: far above the tolerance for |a| < 10
+        off = copy.deepcopy(trained)
+        with torch.no_grad():
+            [p for p in off.mlp.parameters()][-1].add_(1e-3)
+        return real(off)
+
+    monkeypatch.setattr(ex, "onnx_bytes", nudged)
+    with pytest.raises(UserError, match="nothing written"):
+        ex.export(RUN, tmp_path / "p.onnx", n_random=200, n_recorded=200)
+    assert not any(tmp_path.iterdir())
 
 
 def test_parity_recomputed_here(policy):

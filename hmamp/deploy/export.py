@@ -4,7 +4,7 @@ The ONNX graph includes the observation normalisation: ``action = MLP((obs - mea
 eps))``, input ``obs`` (N, obs_dim) float32, output ``action`` (N, action_dim) float32. The
 sidecar (:mod:`hmamp.deploy.sidecar`) holds everything a controller needs. Before anything is
 written the graph is run with onnxruntime on random and recorded observations and compared
-with the torch policy; a difference above :data:`PARITY_TOL` writes nothing.
+with the torch policy; a difference above ``PARITY_ATOL + PARITY_RTOL * |action|`` writes nothing.
 """
 
 from __future__ import annotations
@@ -24,7 +24,9 @@ from hmamp.deploy.source import TrainedPolicy, load_trained
 from hmamp.errors import UserError
 from hmamp.fileio import write_bytes, write_json
 
-PARITY_TOL = 1e-5  # max abs difference, action units
+# |onnx - torch| <= PARITY_ATOL + PARITY_RTOL * |torch| (action units), as numpy.allclose: float32
+# in another summation order rounds the actions of 20-40 that random observations reach to ~1e-5
+PARITY_ATOL, PARITY_RTOL = 1e-5, 1e-5
 INPUT, OUTPUT = "obs", "action"
 
 
@@ -83,14 +85,16 @@ def recorded_observations(trained: TrainedPolicy, n: int, seed: int, envs: int =
     return np.concatenate(out)[:n]
 
 
-def parity(model: bytes, trained: TrainedPolicy, obs: np.ndarray) -> float:
-    """Max abs difference between onnxruntime and torch on ``obs`` (N, obs_dim)."""
+def parity(model: bytes, trained: TrainedPolicy, obs: np.ndarray) -> tuple[float, float]:
+    """``(max abs difference, max of difference / (PARITY_ATOL + PARITY_RTOL * |torch action|))``
+    between onnxruntime and torch on ``obs`` (N, obs_dim): the two agree where the second is <= 1."""
     from hmamp.deploy.runtime import session
 
     sess = session(model)
     got = np.concatenate([sess.run([OUTPUT], {INPUT: obs[i : i + 1000]})[0] for i in range(0, len(obs), 1000)])
-    want = trained.act(obs)
-    return float(np.abs(got.astype(np.float64) - want.astype(np.float64)).max())
+    want = trained.act(obs).astype(np.float64)
+    diff = np.abs(got.astype(np.float64) - want)
+    return float(diff.max()), float((diff / (PARITY_ATOL + PARITY_RTOL * np.abs(want))).max())
 
 
 def export(run_dir: str | Path, out: str | Path, n_random: int = 5000, n_recorded: int = 5000, seed: int = 0) -> dict:
@@ -103,12 +107,13 @@ def export(run_dir: str | Path, out: str | Path, n_random: int = 5000, n_recorde
     trained = load_trained(run_dir)
     model = onnx_bytes(trained)
     obs = np.concatenate([random_observations(trained, n_random, seed), recorded_observations(trained, n_recorded, seed)])
-    diff = parity(model, trained, obs)
-    if not diff <= PARITY_TOL:
-        raise UserError(f"ONNX and torch policies differ by {diff:.3g} > {PARITY_TOL:g}; nothing written", str(run_dir))
+    diff, ratio = parity(model, trained, obs)
+    if not ratio <= 1.0:
+        raise UserError(f"ONNX and torch policies differ by up to {diff:.3g}, {ratio:.3g}x the tolerance "
+                        f"{PARITY_ATOL:g} + {PARITY_RTOL:g} * |action|; nothing written", str(run_dir))
     meta = sidecar_dict(trained, onnx_name=out.name, onnx_sha256=hashlib.sha256(model).hexdigest(),
                         parity={"observations": len(obs), "random": n_random, "recorded": n_recorded,
-                                "max_abs_diff": diff, "tolerance": PARITY_TOL})
+                                "max_abs_diff": diff, "atol": PARITY_ATOL, "rtol": PARITY_RTOL})
     write_bytes(out, model)
     write_json(sidecar_path(out), meta)  # last: a sidecar names the sha256 of the model it belongs to
     return meta

@@ -1,5 +1,5 @@
 env:
-  num_envs: 128
+  num_envs: 256
   episode_steps: 152
   control_dt: 0.02
   timestep: 0.002
@@ -94,6 +94,7 @@ amp:
   replay_size: 100000
   gamma_d: 0.25
   pad_reference: true
+  max_margin: 1.3
 bc:
   steps: 0
   episodes: 256
@@ -104,10 +105,10 @@ bc:
   critic_iterations: 20
   anchor_steps: 0
   anchor_learning_rate: 2.0e-05
-num_iterations: 822
+num_iterations: 802
 num_steps_per_env: 24
 save_interval: 50
-seed: 1
+seed: 3
 goal_weight: 0.6
 style_weight: 2.0
 style_payout: beat
