@@ -34,10 +34,9 @@ import numpy as np
 from hmamp import config as config_io
 from hmamp.errors import UserError
 from hmamp.eval import evaluate as ev
-from hmamp.eval.metrics import BACKSWING_RISE, frechet_floor
+from hmamp.eval.looks import look
 from hmamp.fileio import write_json
 from hmamp.learn.config import rl_noamp, validate
-from hmamp.learn.policy import load_policy
 from hmamp.learn.presets import preset
 from hmamp.learn.runner import AMPRunner
 from hmamp.learn.train import CONFIG_FILE, load_config, resume_run, start_run
@@ -50,31 +49,8 @@ FRECHET_RATIO_GOAL = 0.5
 
 
 def evaluate(runner: AMPRunner, out: Path, trials: int, seed: int, humans) -> dict[str, float]:
-    """Export the current policy and play ``trials`` episodes on fresh nail positions."""
-    path = out / f"policy_it{runner.iteration:06d}.pt"
-    runner.export(path)
-    env_cfg = dataclasses.replace(runner.cfg.env, num_envs=min(trials, 100))
-    controller = ev.PolicyController(load_policy(path, obs_layout=runner.obs_layout))
-    placements = ev.nail_placements(env_cfg, trials, seed)
-    result = ev.run_trials(controller, env_cfg, placements, seed, humans[0], show_progress=False, human_angles=humans[1])
-    success = np.array([t.metrics.success for t in result])
-    rise = np.array([t.metrics.head_rise for t in result])
-    frechet = np.array([t.metrics.frechet for t in result], dtype=np.float64)
-    floor = np.array([frechet_floor(t.head_path[0], humans[0]) for t in result], dtype=np.float64)
-    knocked = np.isfinite(frechet)
-    return {
-        "iteration": runner.iteration,
-        "train_minutes": runner.elapsed_s / 60.0,
-        "env_steps": runner.total_steps,
-        "success": float(success.mean()),
-        "swing": float((rise >= BACKSWING_RISE).mean()),
-        "head_rise_median_m": float(np.median(rise)),
-        "frechet_m": float(frechet[knocked].mean()) if knocked.any() else float("nan"),
-        # the least the knocking trials could score from where the arm starts (metrics.frechet_floor)
-        "frechet_floor_m": float(floor[knocked].mean()) if knocked.any() else float("nan"),
-        "arm_frechet_rad": float(np.nanmean([t.metrics.arm_frechet for t in result])) if knocked.any() else float("nan"),
-        "impulse_ns": float(np.mean([t.metrics.knock_impulse for t in result])),
-    }
+    """Export the current policy (``out/policy_itNNNNNN.pt``) and play ``trials`` episodes on fresh nails."""
+    return look(runner, out / f"policy_it{runner.iteration:06d}.pt", trials, seed, humans)
 
 
 def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, trials: int, seed: int, humans,

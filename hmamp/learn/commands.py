@@ -16,6 +16,7 @@ EPILOG = """examples:
   hmamp train --style-weight 0 --out runs/no_style        # the control: no style reward, all else kept
   hmamp train --preset clone --out runs/clone              # the clone accelerator (beyond the paper)
   hmamp train --out runs/hmamp --resume                  # continue after a crash or kill
+  hmamp train --motions DIR --look-every 50 --out runs/h   # keep the best policy as policy_best.pt
   hmamp train --set amp.grad_penalty=10 --set ppo.num_mini_batches=2 --out runs/x
   torchrun --nproc_per_node 2 -m hmamp train --out runs/ddp   # 2 processes, gradients averaged
 """
@@ -37,6 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--num-envs", type=int, metavar="N", help="parallel environments")
     p.add_argument("--iterations", type=int, metavar="K", help="training iterations (with --resume: the new total)")
     p.add_argument("--seed", type=int, metavar="S", help="random seed")
+    p.add_argument("--look-every", type=int, metavar="K",
+                   help="every K iterations play the policy on look.trials nails and keep the best as "
+                        "policy_best.pt (min of knock and backswing rates, then head-path Frechet; 0: off)")
     p.add_argument("--init-from", metavar="CKPT", help="start the actor and critic from this training checkpoint "
                                                        "(e.g. a task-only run's, before the style reward is added)")
     p.add_argument("--out", default="runs/train", metavar="DIR", help="run folder (default: runs/train)")
@@ -67,11 +71,15 @@ def train(args: argparse.Namespace) -> int:
                                             ("--method", args.method),
                                             ("--style-weight", args.style_weight), ("--num-envs", args.num_envs),
                                             ("--init-from", args.init_from),
-                                            ("--seed", args.seed), ("--set", args.set or None)) if value is not None]
+                                            ("--seed", args.seed), ("--look-every", args.look_every),
+                                            ("--set", args.set or None)) if value is not None]
         if changed:
             raise UserError(f"{changed[0]} cannot change a run being resumed (only --iterations can)", "--resume")
         if not (Path(args.out) / "config.yaml").exists():
             raise UserError("no run to resume here (config.yaml missing)", args.out)
+        from hmamp.eval.looks import LOOKS_FILE, read_looks
+
+        read_looks(Path(args.out) / LOOKS_FILE)  # refused before anything in the folder changes
         runner = resume_run(args.out, args.iterations, progress=not args.no_progress)
     else:
         cfg = preset(args.preset or "prior")
@@ -90,10 +98,14 @@ def train(args: argparse.Namespace) -> int:
             cfg.num_iterations = args.iterations
         if args.seed is not None:
             cfg.seed = args.seed
+        if args.look_every is not None:
+            cfg.look.every = args.look_every
         if args.init_from is not None:
             cfg.init_from = str(args.init_from)
         runner = start_run(cfg, args.out, progress=not args.no_progress)
-    last = runner.learn()
+    from hmamp.eval.looks import BestCheckpoint
+
+    last = runner.learn(BestCheckpoint(runner, args.out) if runner.cfg.look.every > 0 else None)
     success = last.get("episode/success")
     if runner.ranks.is_main:
         print(f"trained {runner.iteration} iterations, {runner.total_steps} env steps in {runner.elapsed_s:.0f} s"

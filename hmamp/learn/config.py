@@ -172,6 +172,29 @@ class CloningConfig:
 
 
 @dataclass
+class LookConfig:
+    """Looks at the policy during training, to keep its best checkpoint (:mod:`hmamp.eval.looks`).
+
+    A run of the ``prior`` preset can meet the knock and the wind-up together and then trade
+    the wind-up away (docs/EXPERIMENTS.md, 2026-12-18), so the last policy is not always the
+    best. Every ``every`` iterations rank 0 plays the deterministic policy from the home pose on
+    ``trials`` nails of placement seed ``seed`` (the training env's randomisation and noise) and
+    keeps it as ``policy_best.pt`` when it scores higher: min(knock rate, backswing rate) first,
+    then the lower head-path Frechet distance to the clips (``motion.clips``). It selects among
+    the run's own checkpoints; nothing of it reaches the reward or the weights.
+
+    Attributes:
+        every: iterations between looks (0 = no looks).
+        trials: nails per look.
+        seed: placement seed of the looks (keep it apart from the seeds you report on).
+    """
+
+    every: int = 0
+    trials: int = 50
+    seed: int = 1
+
+
+@dataclass
 class TrainConfig:
     """One training run.
 
@@ -181,6 +204,7 @@ class TrainConfig:
         motion: the reference clips and how they are read.
         amp: the discriminator.
         bc: behaviour cloning (off unless ``bc.steps`` or ``bc.anchor_steps``).
+        look: looks at the policy during training that keep its best checkpoint (off unless ``look.every``).
         num_iterations: training iterations.
         num_steps_per_env: rollout length per iteration, control steps.
         save_interval: iterations between checkpoints (and one at the end).
@@ -205,6 +229,7 @@ class TrainConfig:
     motion: MotionConfig = field(default_factory=MotionConfig)
     amp: AMPConfig = field(default_factory=AMPConfig)
     bc: CloningConfig = field(default_factory=CloningConfig)
+    look: LookConfig = field(default_factory=LookConfig)
     num_iterations: int = 500
     num_steps_per_env: int = 24
     save_interval: int = 50
@@ -243,6 +268,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (bc.steps == 0 or cartesian, "bc.steps", "the warm start needs env.action_mode=cartesian"),
         (bc.learning_rate > 0 and bc.gain >= 0 and bc.noise >= 0, "bc.learning_rate",
          "bc.learning_rate must be > 0, bc.gain and bc.noise >= 0"),
+        (cfg.look.every >= 0 and cfg.look.trials >= 1, "look.every", "look.every must be >= 0 and look.trials >= 1"),
         (a.replay_size >= 1, "amp.replay_size", "must be >= 1"),
         (a.batch_size >= 1, "amp.batch_size", "must be >= 1"),
         (a.num_updates >= 0, "amp.num_updates", "must be >= 0"),

@@ -95,8 +95,11 @@ def prior() -> TrainConfig:
     env steps seed 2 keeps 100 % knocks / 97 % backswing, seeds 1 and 3 reach 95 / 68 and 89 / 60 %
     (docs/EXPERIMENTS.md, "what takes the wind-up away"); seeds 4 and 5 trade it by 4.1 M (100 / 0,
     91 / 0); its style-0 control never winds up (0 % on seeds 1-3 to 4.3 M env steps). A style
-    weight of 3, or a knock paid more for its style, measured worse (docs/EXPERIMENTS.md, "the
-    style-0 control at 256 envs").
+    weight of 3, a knock paid more for its style, or paid for force past 500 N measured worse
+    (docs/EXPERIMENTS.md, "the style-0 control at 256 envs", 2026-12-18). Looked at every 2
+    minutes, that recipe meets knocks and backswing >= 95 % on seeds 1-3 at 4.32, 3.33 and
+    4.93 M env steps (seed 3 with the whole benchmark skill: the shipped HMAMP policy), then
+    trades the wind-up within about 1 M env steps: the skill is a window of the run.
     """
     # 800 iterations (2.5 M env steps; 10-20 minutes on one core, by machine): what the seeds were measured at
     cfg = TrainConfig(num_iterations=800, env=EnvConfig(

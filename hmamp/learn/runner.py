@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import torch
@@ -211,8 +211,9 @@ class AMPRunner:
 
     # --- the loop -------------------------------------------------------------------------------
 
-    def learn(self) -> dict[str, float]:
-        """Train until ``cfg.num_iterations``; checkpoints every ``save_interval`` and at the end."""
+    def learn(self, after_iteration: Callable[[AMPRunner], None] | None = None) -> dict[str, float]:
+        """Train until ``cfg.num_iterations``; checkpoints every ``save_interval`` and at the end;
+        ``after_iteration(self)`` after each iteration is logged (``hmamp.eval.looks``)."""
         last: dict[str, float] = {}
         pbar = bar(self.cfg.num_iterations, "train", "it", disable=not self.progress)
         pbar.update(self.iteration)
@@ -220,6 +221,8 @@ class AMPRunner:
             while self.iteration < self.cfg.num_iterations:
                 last = self.step()
                 self.log(last)
+                if after_iteration is not None:
+                    after_iteration(self)
                 if self.iteration % self.cfg.save_interval == 0 or self.iteration == self.cfg.num_iterations:
                     self.save()
                 pbar.update(1)

@@ -1,0 +1,99 @@
+"""Looks at a policy during training: its knocks, wind-up and Frechet distances on fresh nails.
+
+One code path for ``hmamp train``'s best checkpoint (``look.*``, :class:`BestCheckpoint`) and
+``benchmarks/time_to_skill.py``'s evaluations (:func:`look`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from hmamp.eval import evaluate as ev
+from hmamp.eval.metrics import BACKSWING_RISE, frechet_floor
+from hmamp.errors import UserError
+from hmamp.fileio import write_json
+from hmamp.learn.policy import load_policy
+from hmamp.motion.clip import ARM_START_HEIGHT
+
+BEST_POLICY = "policy_best.pt"
+LOOKS_FILE = "looks.json"
+
+
+def look(runner, policy_path: Path, trials: int, seed: int, humans) -> dict[str, float]:
+    """Export ``runner``'s policy to ``policy_path`` and play ``trials`` episodes from the home
+    pose on nails of placement ``seed`` (the training env's settings); ``humans`` as
+    :func:`hmamp.eval.evaluate.human_reference` returns them."""
+    runner.export(policy_path)
+    env_cfg = dataclasses.replace(runner.cfg.env, num_envs=min(trials, 100))
+    controller = ev.PolicyController(load_policy(policy_path, obs_layout=runner.obs_layout))
+    placements = ev.nail_placements(env_cfg, trials, seed)
+    result = ev.run_trials(controller, env_cfg, placements, seed, humans[0], show_progress=False, human_angles=humans[1])
+    success = np.array([t.metrics.success for t in result])
+    rise = np.array([t.metrics.head_rise for t in result])
+    frechet = np.array([t.metrics.frechet for t in result], dtype=np.float64)
+    floor = np.array([frechet_floor(t.head_path[0], humans[0]) for t in result], dtype=np.float64)
+    knocked = np.isfinite(frechet)
+    return {
+        "iteration": runner.iteration,
+        "train_minutes": runner.elapsed_s / 60.0,
+        "env_steps": runner.total_steps,
+        "success": float(success.mean()),
+        "swing": float((rise >= BACKSWING_RISE).mean()),
+        "head_rise_median_m": float(np.median(rise)),
+        "frechet_m": float(frechet[knocked].mean()) if knocked.any() else float("nan"),
+        # the least the knocking trials could score from where the arm starts (metrics.frechet_floor)
+        "frechet_floor_m": float(floor[knocked].mean()) if knocked.any() else float("nan"),
+        "arm_frechet_rad": float(np.nanmean([t.metrics.arm_frechet for t in result])) if knocked.any() else float("nan"),
+        "impulse_ns": float(np.mean([t.metrics.knock_impulse for t in result])),
+    }
+
+
+def score(e: dict[str, float]) -> tuple[float, float]:
+    """Higher is better: min(knock rate, backswing rate), then the lower head-path Frechet."""
+    frechet = e["frechet_m"]
+    return min(e["success"], e["swing"]), -frechet if np.isfinite(frechet) else -np.inf
+
+
+def read_looks(path: Path) -> list[dict]:
+    """The looks recorded in ``path`` (``looks.json``; none if it is absent)."""
+    if not path.exists():
+        return []
+    try:
+        return [dict(e) for e in json.loads(path.read_text())["looks"]]
+    except (ValueError, KeyError, TypeError):
+        raise UserError(f"not a {LOOKS_FILE} of hmamp train (delete it to start the looks afresh)", str(path)) from None
+
+
+class BestCheckpoint:
+    """``runner.learn``'s per-iteration hook: every ``cfg.look.every`` iterations a look; the best
+    policy so far is kept as ``policy_best.pt``, every look in ``looks.json`` (both atomic, and
+    read back on resume)."""
+
+    def __init__(self, runner, out_dir: str | Path):
+        self.cfg, self.out = runner.cfg.look, Path(out_dir)
+        self.humans = ev.human_reference(runner.cfg.motion.clips or None, ARM_START_HEIGHT)
+        path = self.out / LOOKS_FILE
+        # a resumed run keeps its looks: each was of a policy the run made, policy_best.pt among them
+        self.looks = read_looks(path)
+        self.best = max(self.looks, key=score) if self.looks else None
+
+    def __call__(self, runner) -> None:
+        if self.cfg.every <= 0 or runner.iteration % self.cfg.every or not runner.ranks.is_main:
+            return
+        candidate = self.out / f".{BEST_POLICY}.look"
+        e = look(runner, candidate, self.cfg.trials, self.cfg.seed, self.humans)
+        self.looks.append(e)
+        if self.best is None or score(e) > score(self.best):
+            self.best = e
+            shutil.move(candidate, self.out / BEST_POLICY)  # a rename: atomic on one file system
+        else:
+            candidate.unlink()
+        write_json(self.out / LOOKS_FILE, {"best": self.best, "looks": self.looks})
+        if runner.progress:
+            print(f"look at it {e['iteration']}: knocks {e['success']:.0%}, backswing {e['swing']:.0%}, "
+                  f"Frechet {e['frechet_m']:.3f} m; best: it {self.best['iteration']}", flush=True)

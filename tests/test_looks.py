@@ -1,0 +1,59 @@
+"""``hmamp train --look-every``: looks at the policy during training keep its best checkpoint."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import torch
+
+from hmamp.cli import main
+from hmamp.eval.looks import BEST_POLICY, LOOKS_FILE, score
+
+QUICK = ["train", "--preset", "quick", "--iterations", "4", "--no-progress", "--set", "look.trials=4"]
+
+
+def weights(path):
+    return torch.load(path, weights_only=True)["mlp"]
+
+
+def test_score_puts_the_weaker_of_knocks_and_backswing_first_then_frechet():
+    a = {"success": 1.0, "swing": 0.5, "frechet_m": 0.1}
+    b = {"success": 0.6, "swing": 0.6, "frechet_m": 0.3}
+    c = {"success": 0.6, "swing": 0.9, "frechet_m": 0.2}
+    nothing = {"success": 0.6, "swing": 0.6, "frechet_m": math.nan}
+    assert score(b) > score(a) and score(c) > score(b) > score(nothing)
+
+
+def test_looks_keep_the_best_policy_and_leave_training_as_it_was(tmp_path, capsys):
+    assert main(QUICK + ["--look-every", "2", "--out", str(tmp_path / "looked")]) == 0
+    assert main(QUICK + ["--out", str(tmp_path / "plain")]) == 0
+    looked, plain = tmp_path / "looked", tmp_path / "plain"
+    doc = json.loads((looked / LOOKS_FILE).read_text())
+    assert [e["iteration"] for e in doc["looks"]] == [2, 4]
+    assert doc["best"] == max(doc["looks"], key=score)
+    for e in doc["looks"]:
+        assert 0.0 <= e["success"] <= 1.0 and 0.0 <= e["swing"] <= 1.0 and e["env_steps"] == e["iteration"] * 16 * 24
+    assert (looked / BEST_POLICY).is_file() and not list(looked.glob(f".{BEST_POLICY}*"))
+    assert not (plain / BEST_POLICY).exists() and not (plain / LOOKS_FILE).exists()
+    # the looks neither change the weights nor the random streams of training
+    final_looked, final_plain = weights(looked / "policy.pt"), weights(plain / "policy.pt")
+    assert all(torch.equal(final_looked[k], final_plain[k]) for k in final_plain)
+    if doc["best"]["iteration"] == 4:
+        best = weights(looked / BEST_POLICY)
+        assert all(torch.equal(best[k], final_plain[k]) for k in final_plain)
+
+    # resumed, the run keeps its looks and adds the new ones
+    assert main(["train", "--out", str(looked), "--resume", "--iterations", "6", "--no-progress"]) == 0
+    doc = json.loads((looked / LOOKS_FILE).read_text())
+    assert [e["iteration"] for e in doc["looks"]] == [2, 4, 6]
+
+
+def test_a_broken_looks_file_is_refused_in_one_line(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(QUICK[:4] + ["2", "--no-progress", "--set", "look.trials=2", "--look-every", "2", "--out", str(out)]) == 0
+    (out / LOOKS_FILE).write_text("{not json")
+    capsys.readouterr()
+    assert main(["train", "--out", str(out), "--resume", "--iterations", "3", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("hmamp: error:") and LOOKS_FILE in err and len(err.strip().splitlines()) == 1
