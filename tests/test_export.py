@@ -73,7 +73,7 @@ def test_sidecar_says_what_a_controller_needs(policy):
     assert [e["name"] for e in meta["observation"]["layout"]][:3] == ["head_pos", "nail_pos", "head_to_nail"]
     assert sum(e["size"] for e in meta["observation"]["layout"]) == meta["observation"]["dim"] == 36
     assert all(e["units"] for e in meta["observation"]["layout"])
-    assert meta["provenance"]["commit"] == "4c614c4269f43087749b4b721f303709a90e4530"
+    assert meta["provenance"]["commit"] == "eb398add566af17b77d1ec80700eff5f8ab9e996"
     assert len(meta["provenance"]["config_sha256"]) == 64
     assert json.loads(Path(str(path) + ".json").read_text()) == meta
 

@@ -8,6 +8,7 @@ import math
 import torch
 
 from hmamp.cli import main
+from hmamp.eval.evaluate import find_policy_file
 from hmamp.eval.looks import BEST_POLICY, LOOKS_FILE, score
 
 QUICK = ["train", "--preset", "quick", "--iterations", "4", "--no-progress", "--set", "look.trials=4"]
@@ -35,6 +36,7 @@ def test_looks_keep_the_best_policy_and_leave_training_as_it_was(tmp_path, capsy
     for e in doc["looks"]:
         assert 0.0 <= e["success"] <= 1.0 and 0.0 <= e["swing"] <= 1.0 and e["env_steps"] == e["iteration"] * 16 * 24
     assert (looked / BEST_POLICY).is_file() and not list(looked.glob(f".{BEST_POLICY}*"))
+    assert find_policy_file(looked) == looked / BEST_POLICY and find_policy_file(plain) == plain / "policy.pt"
     assert not (plain / BEST_POLICY).exists() and not (plain / LOOKS_FILE).exists()
     # the looks neither change the weights nor the random streams of training
     final_looked, final_plain = weights(looked / "policy.pt"), weights(plain / "policy.pt")

@@ -14,7 +14,6 @@ import argparse
 import time
 from pathlib import Path
 
-from hmamp.errors import UserError
 from hmamp.eval import evaluate as ev
 
 LEARNED = ev.LEARNED_METHODS
@@ -32,6 +31,7 @@ def evaluate_method(method: str, args: argparse.Namespace, humans, angles, polic
 
 def train_runs(runs_dir: Path, iterations: int | None) -> dict[str, Path]:
     """Retrain the learned methods (:data:`TRAIN_PRESET`, built-in clip) into ``runs_dir/<method>``."""
+    from hmamp.eval import looks
     from hmamp.learn.config import rl_noamp
     from hmamp.learn.presets import preset
     from hmamp.learn.train import start_run
@@ -44,8 +44,7 @@ def train_runs(runs_dir: Path, iterations: int | None) -> dict[str, Path]:
             cfg.num_iterations = iterations
         out = runs_dir / method
         print(f"demo: training {method} into {out} ({cfg.num_iterations} iterations)")
-        runner = start_run(cfg, out)
-        runner.learn()
+        looks.learn(start_run(cfg, out), out)
         runs[method] = out
     return runs
 
@@ -64,10 +63,7 @@ def run_demo(args: argparse.Namespace) -> int:
     for method in ev.METHODS:
         policy = None
         if method in runs:
-            policy = runs[method] / "policy.pt"
-            if not policy.is_file():
-                raise UserError("no policy in the run folder (train it, or reinstall HMAMP)", str(policy))
-            policy = str(policy)
+            policy = str(ev.find_policy_file(runs[method]))  # the looks' pick where there is one
         docs.append(evaluate_method(method, args, humans, angles, policy=policy))
     print(ev.format_table({d["method"]: d["summary"] for d in docs}))
     write_report([runs[m] for m in LEARNED], args.out, evals=docs, notes=notes)

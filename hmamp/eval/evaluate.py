@@ -27,6 +27,7 @@ from hmamp.progress import bar
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 SHIPPED_POLICIES = {m: f"runs/{m}/policy.pt" for m in LEARNED_METHODS}
+BEST_POLICY = "policy_best.pt"  # the best of a run's looks (hmamp.eval.looks)
 FORCE_WINDOW = 10  # control steps before the knock kept in the force trace
 
 # (key, label, unit, scale for display); every metric of metrics.TrialMetrics, in table order.
@@ -91,13 +92,14 @@ class Trial:
 
 
 def find_policy_file(run_dir: str | Path) -> Path:
-    """The policy inside a run folder: ``policy.pt``, else the newest ``*.pt`` found below it."""
+    """The policy inside a run folder: the looks' pick (``policy_best.pt``, ``hmamp.eval.looks``),
+    else ``policy.pt``, else the newest ``*.pt`` found below it."""
     run = Path(run_dir)
     if not run.is_dir():
         raise UserError("run folder not found", str(run))
-    direct = run / "policy.pt"
-    if direct.is_file():
-        return direct
+    for name in (BEST_POLICY, "policy.pt"):
+        if (run / name).is_file():
+            return run / name
     found = sorted(run.rglob("*.pt"), key=lambda p: p.stat().st_mtime, reverse=True)
     policies = [p for p in found if p.name == "policy.pt"]
     if policies:

@@ -20,7 +20,7 @@ from hmamp.fileio import write_json
 from hmamp.learn.policy import load_policy
 from hmamp.motion.clip import ARM_START_HEIGHT
 
-BEST_POLICY = "policy_best.pt"
+BEST_POLICY = ev.BEST_POLICY  # kept in evaluate, which finds it in run folders
 LOOKS_FILE = "looks.json"
 
 
@@ -67,6 +67,11 @@ def read_looks(path: Path) -> list[dict]:
         return [dict(e) for e in json.loads(path.read_text())["looks"]]
     except (ValueError, KeyError, TypeError):
         raise UserError(f"not a {LOOKS_FILE} of hmamp train (delete it to start the looks afresh)", str(path)) from None
+
+
+def learn(runner, out_dir: str | Path) -> dict[str, float]:
+    """``runner.learn()``, with the looks its config asks for (``look.every``)."""
+    return runner.learn(BestCheckpoint(runner, out_dir) if runner.cfg.look.every > 0 else None)
 
 
 class BestCheckpoint:

@@ -103,9 +103,9 @@ def train(args: argparse.Namespace) -> int:
         if args.init_from is not None:
             cfg.init_from = str(args.init_from)
         runner = start_run(cfg, args.out, progress=not args.no_progress)
-    from hmamp.eval.looks import BestCheckpoint
+    from hmamp.eval import looks
 
-    last = runner.learn(BestCheckpoint(runner, args.out) if runner.cfg.look.every > 0 else None)
+    last = looks.learn(runner, args.out)
     success = last.get("episode/success")
     if runner.ranks.is_main:
         print(f"trained {runner.iteration} iterations, {runner.total_steps} env steps in {runner.elapsed_s:.0f} s"

@@ -77,37 +77,35 @@ def prior() -> TrainConfig:
       at 3x the robot's downswing, held to the Gen3's speed limits, lost the wind-up to the knock;
     * actions are the head's twist (``env.action_mode = "cartesian"``) with exploration noise
       correlated across steps; the goal reward rebalanced as in ``clone``, the knock
-      undiscounted over the whole episode (``env.force_budget_steps``).
+      undiscounted over the whole episode (``env.force_budget_steps``);
+    * 256 envs, and a discriminator held short of saturation (``amp.max_margin = 1.3``: a
+      discriminator step is skipped while its batch already tells clips from policy by more);
+    * looks every 50 iterations keep the best checkpoint (``look``, :mod:`hmamp.eval.looks`):
+      a run meets the knock and the wind-up together and then trades the wind-up away.
 
-    Measured (docs/EXPERIMENTS.md, 2026-12-16, "a blow on the beat"), 10 training minutes (2.4-2.5 M
-    env steps), 100 nails from the home pose: seed 1 knocks in 98 % of the trials with a backswing
-    in 100 %; seed 2 knocks (94 %) but has traded the wind-up away (1 %); seed 3 winds up (85 %)
-    and knocks in 2 %. Not yet the reliable skill. What limits it (docs/EXPERIMENTS.md, "the limit
-    is the discriminator's"): the discriminator saturates on every seed (at 1400 iterations D
-    0.95-0.97 on the clips, -0.95 to -0.98 on the policy) and the style fades tenfold, because
-    on the arm's columns the Gen3 cannot hold its arm as the retargeted person does. A
-    gradient penalty of 100 (seeds 0-3), a slower discriminator, a style paid relative to its
-    mean, starts at the clip's phase and features without the arm (seeds 0, 1, 4) measured no
-    better; nor did the clips replayed on the Gen3's own arm (matchable, so no saturation, and no
-    wind-up on seeds 1, 2) or a 100x decay on the discriminator's output layer (seeds 1-3).
-    Nearest yet (not adopted: four seeds of five lose part of the wind-up): twice the envs with D
-    held short of saturation (``--set env.num_envs=256 --set amp.max_margin=1.3``), at 3.7-4.2 M
-    env steps seed 2 keeps 100 % knocks / 97 % backswing, seeds 1 and 3 reach 95 / 68 and 89 / 60 %
-    (docs/EXPERIMENTS.md, "what takes the wind-up away"); seeds 4 and 5 trade it by 4.1 M (100 / 0,
-    91 / 0); its style-0 control never winds up (0 % on seeds 1-3 to 4.3 M env steps). A style
-    weight of 3, a knock paid more for its style, or paid for force past 500 N measured worse
-    (docs/EXPERIMENTS.md, "the style-0 control at 256 envs", 2026-12-18). Looked at every 2
-    minutes, that recipe meets knocks and backswing >= 95 % on seeds 1-3 at 4.32, 3.33 and
-    4.93 M env steps (seed 3 with the whole benchmark skill: the shipped HMAMP policy), then
-    trades the wind-up within about 1 M env steps: the skill is a window of the run.
+    Measured (docs/EXPERIMENTS.md, 2026-12-18, "looked at every 2 minutes"), 100 nails from the
+    home pose, looks every 2 training minutes (about 55 iterations): knocks and backswing >= 95 %
+    on seeds 1, 2, 3 after 4.32, 3.33 and 4.93 M env steps (703, 542, 802 iterations; on 100
+    fresh nails 98 / 98, 100 / 100, 94 / 100 %), seed 3 with the head path within half of
+    RL-noAMP's Frechet distance (the shipped HMAMP policy); seeds 1 and 2 traded the wind-up
+    within about 1 M env steps after. The style-0 control never winds up (seeds 1-3). What
+    limits it (docs/EXPERIMENTS.md): the discriminator always tells the Gen3's arm from the
+    person's, and once the arm knocks only the style pays for a wind-up that the distance term
+    charges and that buys no head speed under the Gen3's limits. A stronger style, a style paid
+    relative to its mean or at the knock, a gradient penalty of 100, a slower discriminator,
+    starts at the clip's phase, features without the arm, the clips replayed on the Gen3's own
+    arm, a decayed output layer, the distance term from the beat on and a force term uncapped
+    measured no better (docs/EXPERIMENTS.md, 2026-12-16 to 2026-12-18).
     """
-    # 800 iterations (2.5 M env steps; 10-20 minutes on one core, by machine): what the seeds were measured at
-    cfg = TrainConfig(num_iterations=800, env=EnvConfig(
-        num_envs=128, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE, action_mode="cartesian",
+    # 1000 iterations (6.1 M env steps; 25-35 minutes on one core, by machine): past the windows measured
+    cfg = TrainConfig(num_iterations=1000, env=EnvConfig(
+        num_envs=256, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE, action_mode="cartesian",
         force_budget_steps=150, strike_after_steps=75, start_pose_fraction=0.5, start_pose_velocity=True))
     cfg.motion.features, cfg.motion.history, cfg.motion.time_scale = "all", 10, 5.0
     # w_gp 10 and lr 1e-4 saturated the discriminator within 300 iterations (docs/EXPERIMENTS.md)
     cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 40.0, 2e-5, 1
+    cfg.amp.max_margin = 1.3
+    cfg.look.every = 50
     cfg.style_weight, cfg.style_payout = 2.0, "beat"
     cfg.ppo.init_std, cfg.ppo.noise_correlation, cfg.ppo.learning_rate = 0.5, 0.9, 5e-4
     cfg.ppo.actor_hidden_dims = cfg.ppo.critic_hidden_dims = (256, 128, 64)
