@@ -16,7 +16,7 @@ EPILOG = """examples:
   hmamp train --style-weight 0 --out runs/no_style        # the control: no style reward, all else kept
   hmamp train --preset clone --out runs/clone              # the clone accelerator (beyond the paper)
   hmamp train --out runs/hmamp --resume                  # continue after a crash or kill
-  hmamp train --motions DIR --look-every 50 --out runs/h   # keep the best policy as policy_best.pt
+  hmamp train --motions DIR --look-every 25 --out runs/h   # look twice as often for policy_best.pt
   hmamp train --set amp.grad_penalty=10 --set ppo.num_mini_batches=2 --out runs/x
   torchrun --nproc_per_node 2 -m hmamp train --out runs/ddp   # 2 processes, gradients averaged
 """
