@@ -128,6 +128,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg = config_io.override(preset(args.preset), args.set)
         cfg.motion.clips = list(args.motions)
         cfg.num_iterations = 10**9  # the budget is wall time
+        cfg.look.every = 0  # the benchmark looks by the clock (--eval-minutes) itself
     validate(cfg)
     reference = args.reference or args.motions
     humans = ev.human_reference(reference, args.human_from)
