@@ -16,7 +16,7 @@ from hmamp.learn.config import TrainConfig
 from hmamp.learn.train import load_config
 
 FIELDS = {
-    "": ["env", "ppo", "motion", "amp", "bc", "num_iterations", "num_steps_per_env", "save_interval", "seed",
+    "": ["env", "ppo", "motion", "amp", "bc", "look", "num_iterations", "num_steps_per_env", "save_interval", "seed",
          "goal_weight", "style_weight", "style_payout", "reward_dt_scale", "init_from", "device", "torch_threads"],
     "env": ["num_envs", "episode_steps", "control_dt", "timestep", "gains", "speed_limits", "randomize",
             "friction_range", "gain_scale_range", "obs_noise", "noise_pos", "noise_joint", "nail_x", "nail_y",
@@ -35,6 +35,7 @@ FIELDS = {
             "pad_reference", "max_margin"],
     "bc": ["steps", "episodes", "learning_rate", "gain", "fade_steps", "noise", "critic_iterations", "anchor_steps",
            "anchor_learning_rate"],
+    "look": ["every", "trials", "seed"],
 }
 
 
