@@ -24,6 +24,9 @@ def test_score_puts_the_weaker_of_knocks_and_backswing_first_then_frechet():
     c = {"success": 0.6, "swing": 0.9, "frechet_m": 0.2}
     nothing = {"success": 0.6, "swing": 0.6, "frechet_m": math.nan}
     assert score(b) > score(a) and score(c) > score(b) > score(nothing)
+    winds_up = {"success": 0.0, "swing": 0.6, "frechet_m": math.nan}
+    still = {"success": 0.0, "swing": 0.0, "frechet_m": math.nan}
+    assert score(winds_up) > score(still)
 
 
 def test_looks_keep_the_best_policy_and_leave_training_as_it_was(tmp_path, capsys):

@@ -53,10 +53,11 @@ def look(runner, policy_path: Path, trials: int, seed: int, humans) -> dict[str,
     }
 
 
-def score(e: dict[str, float]) -> tuple[float, float]:
-    """Higher is better: min(knock rate, backswing rate), then the lower head-path Frechet."""
+def score(e: dict[str, float]) -> tuple[float, float, float]:
+    """Higher is better: min(knock rate, backswing rate), then their sum (a policy that winds up
+    but does not knock yet beats one that does neither), then the lower head-path Frechet."""
     frechet = e["frechet_m"]
-    return min(e["success"], e["swing"]), -frechet if np.isfinite(frechet) else -np.inf
+    return min(e["success"], e["swing"]), e["success"] + e["swing"], -frechet if np.isfinite(frechet) else -np.inf
 
 
 def read_looks(path: Path) -> list[dict]:

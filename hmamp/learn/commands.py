@@ -40,7 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, metavar="S", help="random seed")
     p.add_argument("--look-every", type=int, metavar="K",
                    help="every K iterations play the policy on look.trials nails and keep the best as "
-                        "policy_best.pt (min of knock and backswing rates, then head-path Frechet; 0: off)")
+                        "policy_best.pt (min of knock and backswing rates, then their sum, then head-path Frechet; 0: off)")
     p.add_argument("--init-from", metavar="CKPT", help="start the actor and critic from this training checkpoint "
                                                        "(e.g. a task-only run's, before the style reward is added)")
     p.add_argument("--out", default="runs/train", metavar="DIR", help="run folder (default: runs/train)")
