@@ -88,7 +88,9 @@ def prior() -> TrainConfig:
     on seeds 1, 2, 3 after 4.32, 3.33 and 4.93 M env steps (703, 542, 802 iterations; on 100
     fresh nails 98 / 98, 100 / 100, 94 / 100 %), seed 3 with the head path within half of
     RL-noAMP's Frechet distance (the shipped HMAMP policy); seeds 1 and 2 traded the wind-up
-    within about 1 M env steps after. The style-0 control never winds up (seeds 1-3). What
+    within about 1 M env steps after. The style-0 control never winds up (seeds 1-3). With the
+    preset's looks, ``hmamp train`` on seeds 4 and 5 picked 80 / 100 and 45 / 30 % (100 fresh
+    nails): seed 5 never had both at a look. What
     limits it (docs/EXPERIMENTS.md): the discriminator always tells the Gen3's arm from the
     person's, and once the arm knocks only the style pays for a wind-up that the distance term
     charges and that buys no head speed under the Gen3's limits. A stronger style, a style paid
