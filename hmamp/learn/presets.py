@@ -99,7 +99,7 @@ def prior() -> TrainConfig:
     arm, a decayed output layer, the distance term from the beat on and a force term uncapped
     measured no better (docs/EXPERIMENTS.md, 2026-12-16 to 2026-12-18).
     """
-    # 1000 iterations (6.1 M env steps; 25-35 minutes on one core, by machine): past the windows measured
+    # 1000 iterations (6.1 M env steps; 24 minutes on one core of the fastest machine here): past the windows measured
     cfg = TrainConfig(num_iterations=1000, env=EnvConfig(
         num_envs=256, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE, action_mode="cartesian",
         force_budget_steps=150, strike_after_steps=75, start_pose_fraction=0.5, start_pose_velocity=True))
