@@ -180,8 +180,8 @@ class LookConfig:
     best. Every ``every`` iterations rank 0 plays the deterministic policy from the home pose on
     ``trials`` nails of placement seed ``seed`` (the training env's randomisation and noise) and
     keeps it as ``policy_best.pt`` when it scores higher: min(knock rate, backswing rate) first,
-    then their sum, then the lower head-path Frechet distance to the clips (``motion.clips``). It selects among
-    the run's own checkpoints; nothing of it reaches the reward or the weights.
+    then their sum, then the lower head-path Frechet distance to the clips (``motion.clips``).
+    It selects among the run's own checkpoints; nothing of it reaches the reward or the weights.
 
     Attributes:
         every: iterations between looks (0 = no looks).

@@ -90,8 +90,7 @@ def prior() -> TrainConfig:
     RL-noAMP's Frechet distance (the shipped HMAMP policy); seeds 1 and 2 traded the wind-up
     within about 1 M env steps after. The style-0 control never winds up (seeds 1-3). With the
     preset's looks, ``hmamp train`` on seeds 4 and 5 picked 80 / 100 and 45 / 30 % (100 fresh
-    nails): seed 5 never had both at a look. What
-    limits it (docs/EXPERIMENTS.md): the discriminator always tells the Gen3's arm from the
+    nails): seed 5 never had both at a look. What limits it (docs/EXPERIMENTS.md): the discriminator always tells the Gen3's arm from the
     person's, and once the arm knocks only the style pays for a wind-up that the distance term
     charges and that buys no head speed under the Gen3's limits. A stronger style, a style paid
     relative to its mean or at the knock, a gradient penalty of 100, a slower discriminator,
