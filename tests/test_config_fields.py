@@ -28,7 +28,7 @@ FIELDS = {
     "ppo": ["actor_hidden_dims", "critic_hidden_dims", "activation", "obs_normalization", "init_std", "min_std",
             "max_std", "noise_correlation", "num_learning_epochs", "num_mini_batches", "clip_param", "gamma", "lam",
             "value_loss_coef", "entropy_coef", "learning_rate", "critic_learning_rate", "max_grad_norm",
-            "use_clipped_value_loss", "schedule", "desired_kl"],
+            "use_clipped_value_loss", "schedule", "desired_kl", "style_share"],
     "motion": ["clips", "history", "features", "time_scale", "upswing_height"],
     "amp": ["hidden_dims", "activation", "normalize_inputs", "learning_rate", "weight_decay_trunk",
             "weight_decay_head", "grad_penalty", "num_updates", "batch_size", "replay_size", "gamma_d",

@@ -147,6 +147,49 @@ def test_critic_learning_rate_steps_the_critic_at_its_own_rate():
         make_runner(config_io.override(tiny_config(0.0), ["ppo.critic_learning_rate=1e-3", "ppo.schedule=adaptive"]), progress=False)
 
 
+def mixed_advantages(style_share: float, goal_scale: float) -> torch.Tensor:
+    """A fixed rollout's advantages, its goal rewards multiplied by ``goal_scale``."""
+    torch.manual_seed(0)
+    runner = make_runner(config_io.override(tiny_config(0.4), [f"ppo.style_share={style_share}"]), progress=False)
+    runner.collect()
+    st, g = runner.alg.storage, torch.Generator().manual_seed(1)
+    st.rewards = goal_scale * torch.randn(st.rewards.shape, generator=g)
+    style = torch.rand(st.rewards.shape, generator=g)
+    st.values.zero_()
+    st.dones.zero_()
+    for m in runner.alg.critic.modules():  # V = 0 at the rollout's end too
+        if isinstance(m, torch.nn.Linear):
+            torch.nn.init.zeros_(m.weight), torch.nn.init.zeros_(m.bias)
+    if style_share > 0:
+        runner.alg.add_style_rewards(style)
+    else:
+        st.rewards += style
+    runner.alg.compute_returns(runner.obs)
+    return st.advantages.clone()
+
+
+def test_style_share_keeps_the_style_its_say_however_large_the_goal_returns_grow():
+    """Two value heads: a goal reward 1000x larger leaves the mixed advantages as they were; with
+    one critic the summed advantages then follow the goal alone."""
+    assert mixed_advantages(0.5, 1.0).shape[-1] == 1
+    torch.testing.assert_close(mixed_advantages(0.5, 1000.0), mixed_advantages(0.5, 1.0), atol=1e-4, rtol=1e-4)
+    one_critic = [mixed_advantages(0.0, k) for k in (1.0, 1000.0)]
+    assert (one_critic[0] - one_critic[1]).abs().max() > 0.1
+
+
+def test_style_share_is_ignored_without_a_style_reward():
+    """The style-0 control of a two-head recipe changes nothing else: the same weights after training."""
+    weights = []
+    for share in (0.0, 0.5):
+        torch.manual_seed(0)
+        runner = make_runner(config_io.override(tiny_config(0.0), [f"ppo.style_share={share}"]), progress=False)
+        runner.learn()
+        weights.append(torch.cat([p.detach().flatten() for p in runner.alg.critic.parameters()]))
+    torch.testing.assert_close(weights[0], weights[1], atol=0, rtol=0)
+    with pytest.raises(UserError, match="ppo.style_share"):
+        make_runner(config_io.override(tiny_config(0.4), ["ppo.style_share=1"]), progress=False)
+
+
 def test_quick_run_writes_config_checkpoint_events_policy(tmp_path):
     out = tmp_path / "run"
     assert train(["--iterations", "2", "--out", str(out)] + (["--motions", str(MOTIONS)] if MOTIONS.is_dir() else [])) == 0

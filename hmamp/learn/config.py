@@ -46,6 +46,10 @@ class PPOConfig:
         use_clipped_value_loss: clipping stalls the critic on knock-sized returns (off).
         schedule: "fixed" or "adaptive" (KL-driven; it pinned the rate at 1e-5 here).
         desired_kl: the adaptive schedule's KL target.
+        style_share: 0 = one critic of the summed reward (rsl-rl's PPO). In (0, 1): a value head
+            per reward, goal and style; their advantages standardised each and mixed
+            ``(1 - style_share) * goal + style_share * style`` (:mod:`hmamp.learn.ppo`). Ignored
+            without a style reward (``style_weight = 0``), so a style-0 control changes nothing else.
     """
 
     actor_hidden_dims: tuple[int, ...] = (512, 256, 128)
@@ -69,6 +73,7 @@ class PPOConfig:
     use_clipped_value_loss: bool = False
     schedule: str = "fixed"
     desired_kl: float = 0.01
+    style_share: float = 0.0
 
 
 # Which amp_features columns the discriminator sees (hmamp.motion.features layout).
@@ -284,6 +289,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
          "more minibatches than samples per iteration"),
         (p.num_learning_epochs >= 1, "ppo.num_learning_epochs", "must be >= 1"),
         (p.schedule in ("adaptive", "fixed"), "ppo.schedule", "must be 'adaptive' or 'fixed'"),
+        (0.0 <= p.style_share < 1.0, "ppo.style_share", "must be in [0, 1) (0: one critic)"),
         (p.critic_learning_rate >= 0, "ppo.critic_learning_rate", "must be >= 0 (0 = ppo.learning_rate)"),
         (p.critic_learning_rate == 0 or p.schedule == "fixed", "ppo.critic_learning_rate",
          "needs ppo.schedule=fixed (the adaptive schedule sets one rate for both)"),

@@ -66,7 +66,9 @@ class AMPRunner:
         self.obs_layout = tuple((str(n), int(s)) for n, s in env.obs_layout)
         self.reward_scale = float(cfg.env.control_dt) if cfg.reward_dt_scale else 1.0
         self.obs = self._obs(env.reset())
-        self.alg = HammerPPO(cfg.ppo, self.obs, env.action_dim, self.num_envs, cfg.num_steps_per_env, device, ranks)
+        style_share = cfg.ppo.style_share if cfg.style_weight > 0 else 0.0
+        self.alg = HammerPPO(cfg.ppo, self.obs, env.action_dim, self.num_envs, cfg.num_steps_per_env, device, ranks,
+                             style_share)
         if cfg.init_from:
             self._init_from(cfg.init_from)
         self.style = StyleReward(cfg, clips, self.num_envs, device, ranks) if cfg.style_weight > 0 else None
@@ -153,9 +155,10 @@ class AMPRunner:
         with torch.inference_mode():
             if self.style is not None:
                 reward, style, stats = self.style.rewards(steps_info, episode_step, self.reward_scale)
-                self.alg.storage.rewards += reward  # the one place the style reward reaches PPO
+                self.alg.add_style_rewards(reward)  # the one place the style reward reaches PPO
                 out.update(stats)
             self.alg.compute_returns(self.obs)
+        out.update(self.alg.advantage_stats)
         for t, (info, done) in enumerate(steps_info):
             self.episodes.add(info, done, style[t].numpy() if self.style is not None else None)
         self.last_rollout = {"goal": goal, "style": style}
