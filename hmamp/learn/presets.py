@@ -96,7 +96,11 @@ def prior() -> TrainConfig:
     relative to its mean or at the knock, a gradient penalty of 100, a slower discriminator,
     starts at the clip's phase, features without the arm, the clips replayed on the Gen3's own
     arm, a decayed output layer, the distance term from the beat on and a force term uncapped
-    measured no better (docs/EXPERIMENTS.md, 2026-12-16 to 2026-12-18).
+    measured no better (docs/EXPERIMENTS.md, 2026-12-16 to 2026-12-18). Trained on four clips
+    and measured against the fifth (seeds 6-8), no look had knocks and backswing >= 95 %
+    together: the wind-up went as the knock came. A value head per reward
+    (``ppo.style_share = 0.5``) kept the wind-up after the knock on two seeds of three (to 8.8 M env
+    steps), but two of three knocked only past this preset's budget (2026-12-20).
     """
     # 1000 iterations (6.1 M env steps; 24 minutes on one core of the fastest machine here): past the windows measured
     cfg = TrainConfig(num_iterations=1000, env=EnvConfig(
