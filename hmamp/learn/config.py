@@ -52,7 +52,9 @@ class PPOConfig:
             without a style reward (``style_weight = 0``), so a style-0 control changes nothing else.
             Measured at 0.5 on the ``prior`` preset (docs/EXPERIMENTS.md, 2026-12-20): the knock
             comes later (not within the preset's 6.1 M env steps on two seeds of three) but the
-            wind-up stays once it comes on two of three; for runs longer than the preset's.
+            wind-up stays once it comes on two of three; trained on four clips, one seed of
+            three reached the whole skill against the fifth, one never knocked. For runs longer
+            than the preset's.
     """
 
     actor_hidden_dims: tuple[int, ...] = (512, 256, 128)

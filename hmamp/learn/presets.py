@@ -100,7 +100,9 @@ def prior() -> TrainConfig:
     and measured against the fifth (seeds 6-8), no look had knocks and backswing >= 95 %
     together: the wind-up went as the knock came. A value head per reward
     (``ppo.style_share = 0.5``) kept the wind-up after the knock on two seeds of three (to 8.8 M env
-    steps), but two of three knocked only past this preset's budget (2026-12-20).
+    steps), but two of three knocked only past this preset's budget; held out of one clip it
+    reached the whole skill against that clip on one seed of three (6.1 M env steps), and one
+    seed never knocked (2026-12-20).
     """
     # 1000 iterations (6.1 M env steps; 24 minutes on one core of the fastest machine here): past the windows measured
     cfg = TrainConfig(num_iterations=1000, env=EnvConfig(
