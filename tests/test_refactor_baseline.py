@@ -6,7 +6,12 @@ it. Re-recorded since, on purpose, when learning was corrected (time-outs no lon
 bootstrapped, the force term paid once per blow, the clip tracker in the strike-plane frame),
 and when a blow whose contact ends with its step was made to end the episode (f898c70):
 ``python tests/test_refactor_baseline.py`` writes the file anew; do that only for a change that
-is meant to change the numbers, and say so in its commit."""
+is meant to change the numbers, and say so in its commit.
+
+The tolerance is 1 % (plus 1e-5 absolute): the float kernels torch picks differ by CPU (AVX2
+against AVX-512/AMX), and on a machine with AVX-512 and AMX the same code drifted from the
+recording by up to 0.14 % within 5 iterations (the PPO surrogate), while GAE's lambda moved
+from 0.95 to 0.94 already breaks the 1 % at the first iteration (checked 2026-12-20)."""
 
 from __future__ import annotations
 
@@ -22,6 +27,7 @@ from hmamp.learn.train import make_runner
 
 BASELINE = Path(__file__).parent / "data" / "quick_baseline.json"
 ITERATIONS = 5
+RELATIVE, ABSOLUTE = 1e-2, 1e-5
 
 
 def recipes():
@@ -52,7 +58,16 @@ def test_quick_run_matches_the_recording(name):
     for it in range(ITERATIONS):
         stats = runner.step()
         for key, value in want[it].items():
-            assert stats[key] == pytest.approx(value, rel=1e-5, abs=1e-7), f"iteration {it + 1}: {key}"
+            assert stats[key] == pytest.approx(value, rel=RELATIVE, abs=ABSOLUTE), f"iteration {it + 1}: {key}"
+
+
+def test_the_recording_tells_a_changed_learner():
+    """The tolerance is not so loose that a small change in what the learner computes passes."""
+    cfg = recipes()["quick"]
+    cfg.ppo.lam = 0.94
+    stats = make_runner(cfg, progress=False).step()
+    want = json.loads(BASELINE.read_text())["quick"][0]
+    assert any(stats[k] != pytest.approx(v, rel=RELATIVE, abs=ABSOLUTE) for k, v in want.items())
 
 
 def record() -> None:
