@@ -50,11 +50,11 @@ class PPOConfig:
             per reward, goal and style; their advantages standardised each and mixed
             ``(1 - style_share) * goal + style_share * style`` (:mod:`hmamp.learn.ppo`). Ignored
             without a style reward (``style_weight = 0``), so a style-0 control changes nothing else.
-            Measured at 0.5 on the ``prior`` preset (docs/EXPERIMENTS.md, 2026-12-20): the knock
-            comes later (not within the preset's 6.1 M env steps on two seeds of three) but the
-            wind-up stays once it comes on two of three; trained on four clips, one seed of
-            three reached the whole skill against the fifth, one never knocked. For runs longer
-            than the preset's.
+            Measured on the ``prior`` preset (docs/EXPERIMENTS.md, 2026-12-20), runs with knocks
+            and backswing >= 95 % at one look, of three seeds on all five clips / three trained on
+            four and measured against the fifth: 0 (the preset) 3 / 0, 0.375 1 / 3, 0.5 1 / 2. The
+            seed decides more than the share. With it both came at 2.6-7.1 M env steps: give it
+            1,500 iterations (``--iterations``) or more.
     """
 
     actor_hidden_dims: tuple[int, ...] = (512, 256, 128)
