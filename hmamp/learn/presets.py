@@ -99,9 +99,9 @@ def prior() -> TrainConfig:
     measured no better (docs/EXPERIMENTS.md, 2026-12-16 to 2026-12-18). Trained on four clips
     and measured against the fifth (seeds 6-8), no look had knocks and backswing >= 95 %
     together: the wind-up went as the knock came. A value head per reward (``ppo.style_share``)
-    at 0.375 had both on all three held-out seeds (the head path 0.53x-0.73x RL-noAMP's on fresh
-    nails) but on one of three seeds trained on all five clips; at 0.5 on one and two of three:
-    over six seeds no share stands out from this preset's 3 of 6 (2026-12-20).
+    at 0.375 had both on four held-out seeds of five (the head path 0.53x-0.73x RL-noAMP's on
+    fresh nails) but on one of three seeds trained on all five clips; at 0.5 on one and two of
+    three: on the same six seeds no share stands out from this preset's 3 of 6 (2026-12-20).
     """
     # 1000 iterations (6.1 M env steps; 24 minutes on one core of the fastest machine here): past the windows measured
     cfg = TrainConfig(num_iterations=1000, env=EnvConfig(
