@@ -30,6 +30,11 @@ ITERATIONS = 5
 RELATIVE, ABSOLUTE = 1e-2, 1e-5
 
 
+def matches(got: float, recorded: float) -> bool:
+    """Within the recording's tolerance (the module docstring says why it is this wide)."""
+    return got == pytest.approx(recorded, rel=RELATIVE, abs=ABSOLUTE)
+
+
 def recipes():
     quick = preset("quick")
     quick.env.threads, quick.torch_threads = 1, 1
@@ -58,7 +63,7 @@ def test_quick_run_matches_the_recording(name):
     for it in range(ITERATIONS):
         stats = runner.step()
         for key, value in want[it].items():
-            assert stats[key] == pytest.approx(value, rel=RELATIVE, abs=ABSOLUTE), f"iteration {it + 1}: {key}"
+            assert matches(stats[key], value), f"iteration {it + 1}: {key}"
 
 
 def test_the_recording_tells_a_changed_learner():
@@ -67,7 +72,7 @@ def test_the_recording_tells_a_changed_learner():
     cfg.ppo.lam = 0.94
     stats = make_runner(cfg, progress=False).step()
     want = json.loads(BASELINE.read_text())["quick"][0]
-    assert any(stats[k] != pytest.approx(v, rel=RELATIVE, abs=ABSOLUTE) for k, v in want.items())
+    assert not all(matches(stats[k], v) for k, v in want.items())
 
 
 def record() -> None:

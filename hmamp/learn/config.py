@@ -53,8 +53,8 @@ class PPOConfig:
             Measured on the ``prior`` preset (docs/EXPERIMENTS.md, 2026-12-20), runs with knocks
             and backswing >= 95 % at one look, of three seeds on all five clips / three trained on
             four and measured against the fifth: 0 (the preset) 3 / 0, 0.375 1 / 3 (and one of two
-            more held out), 0.5 1 / 2. The seed decides more than the share. With it both came at 2.6-7.1 M env steps: give it
-            1,500 iterations (``--iterations``) or more.
+            more held out), 0.5 1 / 2. The seed decides more than the share. With it both came
+            at 2.6-7.1 M env steps: give it 1,500 iterations (``--iterations``) or more.
     """
 
     actor_hidden_dims: tuple[int, ...] = (512, 256, 128)
