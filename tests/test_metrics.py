@@ -141,3 +141,4 @@ def test_trial_metrics_backswing_path_frame_and_time():
     assert path.shape == (21, 3)
     np.testing.assert_allclose(path[-1], [0, 0, 0], atol=1e-12)
     assert m.frechet == pytest.approx(0.5)  # the highest point of the path, 0.5 m above the nail
+    assert m.frechet_floor == pytest.approx(0.3)  # the start, 0.3 m above the human path's first point

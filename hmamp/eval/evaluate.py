@@ -42,6 +42,7 @@ METRIC_ROWS = (
     ("impact_joint_speed", "top joint speed at contact", "% lim", 100.0),
     ("vertical_ratio", "vertical force ratio", "", 1.0),
     ("frechet", "Frechet distance to human", "m", 1.0),
+    ("frechet_floor", "its floor from the start", "m", 1.0),
     ("arm_frechet", "arm-angle Frechet to human", "rad", 1.0),
     ("time_to_knock", "time to knock", "s", 1.0),
     ("nail_depth", "nail depth driven", "mm", 1000.0),
@@ -306,7 +307,7 @@ def format_table(summaries: dict[str, dict[str, dict[str, float]]]) -> str:
         for m in methods:
             s = summaries[m][key]
             ci = f" ± {_fmt(s['ci95'] * scale)}" if math.isfinite(s["ci95"]) else ""
-            cells.append(f"{_fmt(s['mean'] * scale)}{ci}" + (f" (n={s['n']})" if key in ("vertical_ratio", "frechet", "arm_frechet", "time_to_knock") else ""))
+            cells.append(f"{_fmt(s['mean'] * scale)}{ci}" + (f" (n={s['n']})" if key in ("vertical_ratio", "frechet", "frechet_floor", "arm_frechet", "time_to_knock") else ""))
         rows.append([label, unit, *cells])
     widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
     lines = ["  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip() for r in rows]

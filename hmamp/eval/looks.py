@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from hmamp.eval import evaluate as ev
-from hmamp.eval.metrics import BACKSWING_RISE, frechet_floor
+from hmamp.eval.metrics import BACKSWING_RISE
 from hmamp.errors import UserError
 from hmamp.fileio import write_json
 from hmamp.learn.policy import load_policy
@@ -36,7 +36,7 @@ def look(runner, policy_path: Path, trials: int, seed: int, humans) -> dict[str,
     success = np.array([t.metrics.success for t in result])
     rise = np.array([t.metrics.head_rise for t in result])
     frechet = np.array([t.metrics.frechet for t in result], dtype=np.float64)
-    floor = np.array([frechet_floor(t.head_path[0], humans[0]) for t in result], dtype=np.float64)
+    floor = np.array([t.metrics.frechet_floor for t in result], dtype=np.float64)
     knocked = np.isfinite(frechet)
     return {
         "iteration": runner.iteration,

@@ -147,6 +147,7 @@ class TrialMetrics:
     impact_joint_speed: float  # the largest |qd_i| / limit_i then
     vertical_ratio: float  # 1
     frechet: float  # m, mean over human clips
+    frechet_floor: float  # m, the least `frechet` a path from this trial's start can score
     arm_frechet: float  # rad, the 9 arm and tool angles' Frechet distance, mean over human clips
     time_to_knock: float  # s
     nail_depth: float  # m, deepest the nail was driven in the trial
@@ -207,6 +208,7 @@ def trial_metrics(
         impact_joint_speed=_at(signals, "impact_qvel_fraction", at_contact),
         vertical_ratio=vertical_force_ratio(blow, blow_span),
         frechet=mean_frechet(path, human_paths) if span is not None else float("nan"),
+        frechet_floor=frechet_floor(path[0], human_paths) if span is not None else float("nan"),
         arm_frechet=float("nan"),  # needs the keypoints: hmamp.eval.evaluate.run_trials
         time_to_knock=(span[0] + 1) * control_dt if span is not None else float("nan"),
         nail_depth=float(depth.max()) if depth.size else 0.0,
