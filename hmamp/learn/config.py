@@ -50,11 +50,10 @@ class PPOConfig:
             per reward, goal and style; their advantages standardised each and mixed
             ``(1 - style_share) * goal + style_share * style`` (:mod:`hmamp.learn.ppo`). Ignored
             without a style reward (``style_weight = 0``), so a style-0 control changes nothing else.
-            Measured on the ``prior`` preset (docs/EXPERIMENTS.md, 2026-12-20), runs with knocks
-            and backswing >= 95 % at one look, of three seeds on all five clips / three trained on
-            four and measured against the fifth: 0 (the preset) 3 / 0, 0.375 1 / 3 (and one of two
-            more held out), 0.5 1 / 2. The seed decides more than the share. With it both came
-            at 2.6-7.1 M env steps: give it 1,500 iterations (``--iterations``) or more.
+            The ``prior`` preset's 0.375 (docs/EXPERIMENTS.md, 2026-12-20): runs with knocks and
+            backswing >= 95 % at one look, trained on four clips and measured against the fifth,
+            seven seeds of eight (three of three on seeds not tuned on), against none of three
+            with 0; 0.5 two of three. On all five clips 0 had three of three (seeds 1-3), 0.375 three of five (seeds 1-5).
     """
 
     actor_hidden_dims: tuple[int, ...] = (512, 256, 128)

@@ -80,31 +80,30 @@ def prior() -> TrainConfig:
       undiscounted over the whole episode (``env.force_budget_steps``);
     * 256 envs, and a discriminator held short of saturation (``amp.max_margin = 1.3``: a
       discriminator step is skipped while its batch already tells clips from policy by more);
+    * a value head per reward, goal and style, their advantages mixed 5 : 3
+      (``ppo.style_share = 0.375``): with one critic of the summed reward the wind-up went as
+      the knock came on every held-out seed;
     * looks every 50 iterations keep the best checkpoint (``look``, :mod:`hmamp.eval.looks`):
-      a run meets the knock and the wind-up together and then trades the wind-up away.
+      a run meets the knock and the wind-up together and may trade the wind-up away after.
 
-    Measured (docs/EXPERIMENTS.md, 2026-12-18, "looked at every 2 minutes"), 100 nails from the
-    home pose, looks every 2 training minutes (about 55 iterations): knocks and backswing >= 95 %
-    on seeds 1, 2, 3 after 4.32, 3.33 and 4.93 M env steps (703, 542, 802 iterations; on 100
-    fresh nails 98 / 98, 100 / 100, 94 / 100 %), seed 3 with the head path within half of
-    RL-noAMP's Frechet distance (the shipped HMAMP policy); seeds 1 and 2 traded the wind-up
-    within about 1 M env steps after. The style-0 control never winds up (seeds 1-3). With the
-    preset's looks, ``hmamp train`` on seeds 4 and 5 picked 80 / 100 and 45 / 30 % (100 fresh
-    nails): seed 5 never had both at a look. What limits it (docs/EXPERIMENTS.md): the discriminator always tells the Gen3's arm from the
-    person's, and once the arm knocks only the style pays for a wind-up that the distance term
-    charges and that buys no head speed under the Gen3's limits. A stronger style, a style paid
-    relative to its mean or at the knock, a gradient penalty of 100, a slower discriminator,
-    starts at the clip's phase, features without the arm, the clips replayed on the Gen3's own
-    arm, a decayed output layer, the distance term from the beat on and a force term uncapped
-    measured no better (docs/EXPERIMENTS.md, 2026-12-16 to 2026-12-18). Trained on four clips
-    and measured against the fifth (seeds 6-8), no look had knocks and backswing >= 95 %
-    together: the wind-up went as the knock came. A value head per reward (``ppo.style_share``)
-    at 0.375 had both on four held-out seeds of five (the head path 0.53x-0.73x RL-noAMP's on
-    fresh nails) but on one of three seeds trained on all five clips; at 0.5 on one and two of
-    three: on the same six seeds no share stands out from this preset's 3 of 6 (2026-12-20).
+    Measured (docs/EXPERIMENTS.md, 2026-12-20), trained on four published clips and measured
+    against the fifth, 100 fresh nails from the home pose, the look ``hmamp train`` would keep: on
+    seeds 11, 12, 13 (no setting was tried on them) knocks 100 / 100 / 97 %, backswing 100 / 100
+    / 99 %, the head path above its floor (``hmamp.eval.metrics.frechet_floor``) 0.33x / 0.18x /
+    0.02x RL-noAMP's, the arm-angle Frechet below RL-noAMP's and DPPCP's; knocks and backswing
+    >= 95 % together came at 5.9-9.2 M env steps. Held out, six seeds of eight met all of it (seed 6's
+    head path 0.52x, seed 9 without the knock in 9.3 M env steps); with one critic (``style_share = 0``) none of
+    three. On all five clips three seeds of five had both (one critic: three of three on seeds
+    1-3). The style-0 control never winds up. What limits
+    it (docs/EXPERIMENTS.md): the discriminator always tells the Gen3's arm from the person's,
+    and once the arm knocks only the style pays for a wind-up that the distance term charges. A
+    stronger style, a style paid relative to its mean or at the knock, a gradient penalty of
+    100, a slower discriminator, starts at the clip's phase, features without the arm, the clips
+    replayed on the Gen3's own arm, a decayed output layer, the distance term from the beat on, a
+    force term uncapped and a style share of 0.5 measured no better (2026-12-16 to 2026-12-20).
     """
-    # 1000 iterations (6.1 M env steps; 24 minutes on one core of the fastest machine here): past the windows measured
-    cfg = TrainConfig(num_iterations=1000, env=EnvConfig(
+    # 1600 iterations (9.8 M env steps): past the 5.9-9.2 M env steps the skill took held out
+    cfg = TrainConfig(num_iterations=1600, env=EnvConfig(
         num_envs=256, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE, action_mode="cartesian",
         force_budget_steps=150, strike_after_steps=75, start_pose_fraction=0.5, start_pose_velocity=True))
     cfg.motion.features, cfg.motion.history, cfg.motion.time_scale = "all", 10, 5.0
@@ -114,6 +113,7 @@ def prior() -> TrainConfig:
     cfg.look.every = 50
     cfg.style_weight, cfg.style_payout = 2.0, "beat"
     cfg.ppo.init_std, cfg.ppo.noise_correlation, cfg.ppo.learning_rate = 0.5, 0.9, 5e-4
+    cfg.ppo.style_share = 0.375
     cfg.ppo.actor_hidden_dims = cfg.ppo.critic_hidden_dims = (256, 128, 64)
     cfg.amp.hidden_dims = (512, 256)
     return cfg

@@ -72,6 +72,7 @@ ppo:
   use_clipped_value_loss: false
   schedule: fixed
   desired_kl: 0.01
+  style_share: 0.375
 motion:
   clips:
   - ../shared/datasets/hammer_motions
@@ -105,7 +106,11 @@ bc:
   critic_iterations: 20
   anchor_steps: 0
   anchor_learning_rate: 2.0e-05
-num_iterations: 802
+look:
+  every: 0
+  trials: 50
+  seed: 1
+num_iterations: 1044
 num_steps_per_env: 24
 save_interval: 50
 seed: 3
