@@ -53,7 +53,8 @@ class PPOConfig:
             The ``prior`` preset's 0.375 (docs/EXPERIMENTS.md, 2026-12-20): runs with knocks and
             backswing >= 95 % at one look, trained on four clips and measured against the fifth,
             seven seeds of eight (three of three on seeds not tuned on), against none of three
-            with 0; 0.5 two of three. On all five clips 0 had three of three (seeds 1-3), 0.375 three of five (seeds 1-5).
+            with 0; 0.5 two of three. On all five clips 0 had three of three (seeds 1-3), 0.375
+            three of five (seeds 1-5).
     """
 
     actor_hidden_dims: tuple[int, ...] = (512, 256, 128)
