@@ -91,11 +91,11 @@ def prior() -> TrainConfig:
     seeds 11, 12, 13 (no setting was tried on them) knocks 100 / 100 / 97 %, backswing 100 / 100
     / 99 %, the head path above its floor (``hmamp.eval.metrics.frechet_floor``) 0.33x / 0.18x /
     0.02x RL-noAMP's, the arm-angle Frechet below RL-noAMP's and DPPCP's; knocks and backswing
-    >= 95 % together came at 5.9-9.2 M env steps. Held out, six seeds of eight met all of it (seed 6's
-    head path 0.52x, seed 9 without the knock in 9.3 M env steps); with one critic (``style_share = 0``) none of
-    three. On all five clips three seeds of five had both (one critic: three of three on seeds
-    1-3). The style-0 control never winds up. What limits
-    it (docs/EXPERIMENTS.md): the discriminator always tells the Gen3's arm from the person's,
+    >= 95 % together came at 5.9-9.2 M env steps. Held out, six seeds of eight met all of it
+    (seed 6's head path 0.52x, seed 9 without the knock in 9.3 M env steps); with one critic
+    (``style_share = 0``) none of three. On all five clips three seeds of five had both (one
+    critic: three of three on seeds 1-3). The style-0 control never winds up. What limits it
+    (docs/EXPERIMENTS.md): the discriminator always tells the Gen3's arm from the person's,
     and once the arm knocks only the style pays for a wind-up that the distance term charges. A
     stronger style, a style paid relative to its mean or at the knock, a gradient penalty of
     100, a slower discriminator, starts at the clip's phase, features without the arm, the clips
