@@ -46,7 +46,7 @@ test: $(STAMP) $(POSE_STAMP) $(BROWSER_STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_dataset.py
-	$(VENV)/bin/hmamp bench sim --envs 64 --seconds 20
+	$(VENV)/bin/hmamp bench sim --seconds 20
 
 clean:
 	rm -rf $(VENV) $(POSE_VENV) report runs

@@ -39,7 +39,7 @@ import numpy as np
 from hmamp import config as config_io
 from hmamp.errors import UserError
 from hmamp.eval import evaluate as ev
-from hmamp.eval.looks import look
+from hmamp.eval.looks import SKILL_KNOCKS, knocks_with_swing, look
 from hmamp.fileio import write_json
 from hmamp.learn.config import rl_noamp, validate
 from hmamp.learn.presets import preset
@@ -48,8 +48,6 @@ from hmamp.learn.train import CONFIG_FILE, load_config, resume_run, start_run
 from hmamp.motion.clip import ARM_START_HEIGHT
 
 MOTIONS = Path(__file__).resolve().parents[2] / "shared/datasets/hammer_motions"
-SUCCESS_GOAL = 0.95
-SWING_GOAL = 0.95
 FRECHET_RATIO_GOAL = 0.5
 
 
@@ -164,9 +162,6 @@ def main(argv: list[str] | None = None) -> int:
         report["rl_noamp"] = {"evaluations": b_evals, "throughput": b_tp}
     report["baseline_frechet_m"], report["baseline_floor_m"] = baseline, baseline_floor
 
-    def knocks_with_swing(e: dict) -> bool:
-        return e["success"] >= SUCCESS_GOAL and e["swing"] >= SWING_GOAL
-
     def skilled(e: dict) -> bool:
         return knocks_with_swing(e) and frechet_ratio(e, baseline, baseline_floor) <= FRECHET_RATIO_GOAL
 
@@ -186,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         print(f"skill not reached within {args.minutes:g} training minutes")
     if swinging:
-        print(f"knocks >= 95 % with a swing in >= 95 % after {swinging['train_minutes']:.1f} training minutes "
+        print(f"knocks >= {SKILL_KNOCKS:.0%} with a swing in as many after {swinging['train_minutes']:.1f} training minutes "
               f"(Frechet {swinging['frechet_m']:.3f} m)")
     print(f"throughput: {tp['train_steps_per_s']:.0f} env steps/s training, {tp['env_only_steps_per_s']:.0f} env-only "
           f"(ratio {tp['ratio']:.2f}, goal >= 0.5); RL-noAMP Frechet {baseline:.3f} m")

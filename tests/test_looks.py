@@ -62,3 +62,26 @@ def test_a_broken_looks_file_is_refused_in_one_line(tmp_path, capsys):
     assert main(["train", "--out", str(out), "--resume", "--iterations", "3", "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("hmamp: error:") and LOOKS_FILE in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_run_without_the_skill_is_warned_once_and_the_progress_line_shows_the_look(tmp_path, capsys):
+    out = tmp_path / "warned"
+    args = QUICK + ["--look-every", "2", "--set", f"look.warn_after_steps={2 * 16 * 24}", "--out", str(out)]
+    assert main(args) == 0
+    doc = json.loads((out / LOOKS_FILE).read_text())
+    assert not any(e["success"] >= 0.95 and e["swing"] >= 0.95 for e in doc["looks"])  # 4 quick iterations
+    err = capsys.readouterr().err
+    assert err.count("hmamp: warning: no look has knocked and wound up") == 1
+    assert [bool(e.get("warned")) for e in doc["looks"]] == [True, False]
+    assert main(["train", "--out", str(out), "--resume", "--iterations", "6", "--no-progress"]) == 0
+    assert "hmamp: warning" not in capsys.readouterr().err  # warned once per run, resumes included
+
+
+def test_the_look_hook_returns_the_last_rates_for_the_progress_line():
+    from hmamp.eval.looks import BestCheckpoint
+
+    hook = BestCheckpoint.__new__(BestCheckpoint)
+    hook.looks = []
+    assert hook.progress() == {}
+    hook.looks = [{"success": 0.29, "swing": 0.78}]
+    assert hook.progress() == {"look": "knocks 29% wind-up 78%"}

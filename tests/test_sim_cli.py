@@ -29,6 +29,7 @@ def test_render_rejects_non_mp4(tmp_path, capsys):
 
 def test_bench_reports_both_figures(tmp_path):
     res = bench_sim(num_envs=4, seconds=0.6, threads=1, progress=False)
+    assert res["rollout_chunked_steps_per_s"] > 0 and res["rounds"] >= 1
     assert res["env_steps_per_s"] > 0 and res["rollout_steps_per_s"] > 0
     assert res["ratio"] == pytest.approx(res["env_steps_per_s"] / res["rollout_steps_per_s"], rel=1e-2)
     out = tmp_path / "b.json"

@@ -140,3 +140,23 @@ def test_cartesian_actions_move_the_head_straight_within_the_speed_limits():
     assert peak < 1.05
     with pytest.raises(ValueError, match="cartesian"):
         env.actions_for(np.zeros((3, 7)))
+
+
+def test_head_jacobian_matches_mujoco():
+    """The batched forward kinematics gives MuJoCo's own site Jacobian at random arm poses."""
+    import mujoco
+
+    from hmamp.sim.scene import load_model
+    from hmamp.sim.task_space import HeadJacobian
+
+    model = load_model()
+    data = mujoco.MjData(model)
+    q = np.random.default_rng(3).uniform(-3.0, 3.0, (32, 7))
+    jac = HeadJacobian(model)(q)
+    jp, jr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    for i in range(len(q)):
+        data.qpos[:7] = q[i]
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_jacSite(model, data, jp, jr, model.site("head").id)
+        np.testing.assert_allclose(jac[i], np.vstack([jp[:, :7], jr[:, :7]]), atol=1e-10)

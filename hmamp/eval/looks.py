@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,8 @@ from hmamp.motion.clip import ARM_START_HEIGHT
 
 BEST_POLICY = ev.BEST_POLICY  # kept in evaluate, which finds it in run folders
 LOOKS_FILE = "looks.json"
+SKILL_KNOCKS = 0.95  # the skill's knock rate on fresh nails from the home pose
+SKILL_SWING = 0.95  # and its wind-up rate (head rise >= BACKSWING_RISE before the knock)
 
 
 def look(runner, policy_path: Path, trials: int, seed: int, humans) -> dict[str, float]:
@@ -60,6 +63,11 @@ def score(e: dict[str, float]) -> tuple[float, float, float]:
     return min(e["success"], e["swing"]), e["success"] + e["swing"], -frechet if np.isfinite(frechet) else -np.inf
 
 
+def knocks_with_swing(e: dict[str, float]) -> bool:
+    """Whether look ``e`` knocks and winds up at the skill's rates (both >= 95 %)."""
+    return e["success"] >= SKILL_KNOCKS and e["swing"] >= SKILL_SWING
+
+
 def read_looks(path: Path) -> list[dict]:
     """The looks recorded in ``path`` (``looks.json``; none if it is absent)."""
     if not path.exists():
@@ -78,7 +86,9 @@ def learn(runner, out_dir: str | Path) -> dict[str, float]:
 class BestCheckpoint:
     """``runner.learn``'s per-iteration hook: every ``cfg.look.every`` iterations a look; the best
     policy so far is kept as ``policy_best.pt``, every look in ``looks.json`` (both atomic, and
-    read back on resume)."""
+    read back on resume). Returns the last look's rates for the progress line, and warns once
+    when ``cfg.look.warn_after_steps`` env steps have passed without a look that
+    :func:`knocks_with_swing`."""
 
     def __init__(self, runner, out_dir: str | Path):
         self.cfg, self.out = runner.cfg.look, Path(out_dir)
@@ -88,9 +98,9 @@ class BestCheckpoint:
         self.looks = read_looks(path)
         self.best = max(self.looks, key=score) if self.looks else None
 
-    def __call__(self, runner) -> None:
+    def __call__(self, runner) -> dict[str, str]:
         if self.cfg.every <= 0 or runner.iteration % self.cfg.every or not runner.ranks.is_main:
-            return
+            return self.progress()
         candidate = self.out / f".{BEST_POLICY}.look"
         e = look(runner, candidate, self.cfg.trials, self.cfg.seed, self.humans)
         self.looks.append(e)
@@ -99,7 +109,23 @@ class BestCheckpoint:
             shutil.move(candidate, self.out / BEST_POLICY)  # a rename: atomic on one file system
         else:
             candidate.unlink()
+        warn = self.cfg.warn_after_steps
+        if warn > 0 and runner.total_steps >= warn and not any(knocks_with_swing(x) for x in self.looks) \
+                and not any(x.get("warned") for x in self.looks):
+            e["warned"] = True  # kept in looks.json: a resumed run does not warn again
+            print(f"hmamp: warning: no look has knocked and wound up in >= {SKILL_KNOCKS:.0%} of its nails after "
+                  f"{runner.total_steps / 1e6:.1f} M env steps; the runs of this recipe that got there had both "
+                  f"by {warn / 1e6:.1f} M (look.warn_after_steps): this one may not (try another --seed)",
+                  file=sys.stderr, flush=True)
         write_json(self.out / LOOKS_FILE, {"best": self.best, "looks": self.looks})
         if runner.progress:
             print(f"look at it {e['iteration']}: knocks {e['success']:.0%}, backswing {e['swing']:.0%}, "
                   f"Frechet {e['frechet_m']:.3f} m; best: it {self.best['iteration']}", flush=True)
+        return self.progress()
+
+    def progress(self) -> dict[str, str]:
+        """The last look's knock and wind-up rates, for the progress line (none before the first look)."""
+        if not self.looks:
+            return {}
+        e = self.looks[-1]
+        return {"look": f"knocks {e['success']:.0%} wind-up {e['swing']:.0%}"}

@@ -197,11 +197,15 @@ class LookConfig:
         every: iterations between looks (0 = no looks).
         trials: nails per look.
         seed: placement seed of the looks (keep it apart from the seeds you report on).
+        warn_after_steps: env steps after which a run that has had no look with knocks and
+            wind-up both >= 95 % is warned that it may not get there (0 = never); a preset sets
+            it from the measured runs of its recipe.
     """
 
     every: int = 0
     trials: int = 50
     seed: int = 1
+    warn_after_steps: int = 0
 
 
 @dataclass
@@ -279,6 +283,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (bc.learning_rate > 0 and bc.gain >= 0 and bc.noise >= 0, "bc.learning_rate",
          "bc.learning_rate must be > 0, bc.gain and bc.noise >= 0"),
         (cfg.look.every >= 0 and cfg.look.trials >= 1, "look.every", "look.every must be >= 0 and look.trials >= 1"),
+        (cfg.look.warn_after_steps >= 0, "look.warn_after_steps", "must be >= 0"),
         (a.replay_size >= 1, "amp.replay_size", "must be >= 1"),
         (a.batch_size >= 1, "amp.batch_size", "must be >= 1"),
         (a.num_updates >= 0, "amp.num_updates", "must be >= 0"),

@@ -214,9 +214,10 @@ class AMPRunner:
 
     # --- the loop -------------------------------------------------------------------------------
 
-    def learn(self, after_iteration: Callable[[AMPRunner], None] | None = None) -> dict[str, float]:
+    def learn(self, after_iteration: Callable[[AMPRunner], dict | None] | None = None) -> dict[str, float]:
         """Train until ``cfg.num_iterations``; checkpoints every ``save_interval`` and at the end;
-        ``after_iteration(self)`` after each iteration is logged (``hmamp.eval.looks``)."""
+        ``after_iteration(self)`` after each iteration is logged (``hmamp.eval.looks``); what it
+        returns (a dict or None) joins the progress line."""
         last: dict[str, float] = {}
         pbar = bar(self.cfg.num_iterations, "train", "it", disable=not self.progress)
         pbar.update(self.iteration)
@@ -224,8 +225,7 @@ class AMPRunner:
             while self.iteration < self.cfg.num_iterations:
                 last = self.step()
                 self.log(last)
-                if after_iteration is not None:
-                    after_iteration(self)
+                extra = after_iteration(self) if after_iteration is not None else None
                 if self.iteration % self.cfg.save_interval == 0 or self.iteration == self.cfg.num_iterations:
                     self.save()
                 pbar.update(1)
@@ -233,6 +233,7 @@ class AMPRunner:
                 for key, label in (("episode/success", "success"), ("reward/style", "style")):
                     if key in last:
                         post[label] = f"{last[key]:.3f}"
+                post.update(extra or {})
                 pbar.set_postfix(post, refresh=False)
         finally:
             pbar.close()

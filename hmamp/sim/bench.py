@@ -1,12 +1,18 @@
 """Throughput of HammerEnv against the raw C limit of the same compiled model.
 
 * env: ``HammerEnv.step`` with a uniform random policy, control steps (all envs) per second;
-* rollout: the same per-env models stepped by one ``mujoco.rollout`` call of many control
-  steps (random controls, ``nsub`` substeps each) with the same threads: no Python at all.
+* rollout: the same per-env models stepped by ``mujoco.rollout`` with the same threads, from the
+  same states and with the controls the env produced, without any Python in between, two ways:
+  ``per_step``, one call per control step (``nsub`` substeps), which is what the env must do
+  since the policy acts between control steps: ``ratio`` = env / this is the share left to the
+  physics after the Python around it (goal >= 0.85);
+  ``chunked``, one call of ``chunk`` control steps: the C ceiling, no return to Python at all
+  (``ratio_chunked``; below ``ratio`` by the per-call cost of switching between 256 models).
 
-``backend="warp"`` measures the env on the MuJoCo Warp backend (Warp's preferred device) and,
-beside it, on the CPU backend with the same envs and seconds; the Warp figure excludes the
-start-up (kernel compilation or cache load), which is reported on its own.
+``action_mode`` is the env's (the presets train ``cartesian``: the twist's Jacobians are part of
+the env's Python work). ``backend="warp"`` measures the env on the MuJoCo Warp backend (Warp's
+preferred device) and, beside it, on the CPU backend with the same envs and seconds; the Warp
+figure excludes the start-up (kernel compilation or cache load), which is reported on its own.
 """
 
 from __future__ import annotations
@@ -21,11 +27,11 @@ from hmamp.sim.env import EnvConfig, HammerEnv
 
 
 def bench_env(num_envs: int, seconds: float, threads: int = 0, seed: int = 0, progress: bool = True,
-              backend: str = "cpu") -> dict:
+              backend: str = "cpu", action_mode: str = "absolute") -> dict:
     t_start = time.perf_counter()
-    env = HammerEnv(EnvConfig(num_envs=num_envs, threads=threads, backend=backend), seed=seed)
+    env = HammerEnv(EnvConfig(num_envs=num_envs, threads=threads, backend=backend, action_mode=action_mode), seed=seed)
     rng = np.random.default_rng(seed)
-    actions = rng.uniform(-1, 1, (64, num_envs, 7)).astype(np.float32)
+    actions = rng.uniform(-1, 1, (64, num_envs, env.action_dim)).astype(np.float32)
     for k in range(5):
         env.step(actions[k])
     startup = time.perf_counter() - t_start
@@ -42,47 +48,68 @@ def bench_env(num_envs: int, seconds: float, threads: int = 0, seed: int = 0, pr
     return out
 
 
-def bench_rollout(num_envs: int, seconds: float, threads: int = 0, seed: int = 0, chunk: int = 50) -> dict:
-    """Raw C throughput: the controls of ``chunk`` random-policy env steps, replayed from the
-    same start states by one rollout call (all substeps in C, no Python in between)."""
+def bench_cpu(num_envs: int, seconds: float, threads: int = 0, seed: int = 0, chunk: int = 50,
+              action_mode: str = "cartesian", progress: bool = True) -> dict:
+    """Interleaved rounds, so that a load from elsewhere hits all three alike: ``chunk`` env steps
+    of a random policy, then their controls replayed from the same start state by raw rollout
+    calls, per control step and chunked. Returns each figure's median over the rounds."""
     from mujoco import rollout
 
-    env = HammerEnv(EnvConfig(num_envs=num_envs, threads=threads), seed=seed)
+    env = HammerEnv(EnvConfig(num_envs=num_envs, threads=threads, action_mode=action_mode), seed=seed)
     be, nsub = env.backend, env.nsub
     rng = np.random.default_rng(seed)
-    state0 = be._state.copy()
-    ctrls = []
-    for _ in range(chunk):
-        env.step(rng.uniform(-1, 1, (num_envs, 7)).astype(np.float32))
-        ctrls.append(env._ctrl.copy())
-    ctrl = np.repeat(np.stack(ctrls, axis=1), nsub, axis=1)  # (N, chunk*nsub, nu)
     out_state = np.empty((num_envs, chunk * nsub, be.nstate))
     out_sens = np.empty((num_envs, chunk * nsub, be.nsensordata))
-    with rollout.Rollout(nthread=be.threads if be.threads > 1 else 0) as pool:
-        pool.rollout(be.models, be._datas, state0, ctrl, state=out_state, sensordata=out_sens)
-        calls, t0 = 0, time.perf_counter()
-        while time.perf_counter() - t0 < seconds:
-            pool.rollout(be.models, be._datas, state0, ctrl, skip_checks=True, nstep=chunk * nsub, state=out_state, sensordata=out_sens)
-            calls += 1
-        dt = time.perf_counter() - t0
+    step_state = np.empty((num_envs, nsub, be.nstate))
+    step_sens = np.empty((num_envs, nsub, be.nsensordata))
+    rates: dict[str, list[float]] = {"env": [], "per_step": [], "chunked": []}
+    t_end = time.perf_counter() + seconds
+    with rollout.Rollout(nthread=be.threads if be.threads > 1 else 0) as pool, \
+            bar(None, "bench sim", unit="round", disable=not progress) as pb:
+        while time.perf_counter() < t_end or not rates["env"]:
+            actions = rng.uniform(-1, 1, (chunk, num_envs, env.action_dim)).astype(np.float32)
+            state0, ctrls = be._state.copy(), []
+            t0 = time.perf_counter()
+            for a in actions:
+                env.step(a)
+                ctrls.append(env._ctrl.copy())
+            rates["env"].append(chunk * num_envs / (time.perf_counter() - t0))
+            ctrl = np.repeat(np.stack(ctrls, axis=1), nsub, axis=1)  # (N, chunk*nsub, nu)
+            steps = [np.ascontiguousarray(ctrl[:, k * nsub:(k + 1) * nsub]) for k in range(chunk)]
+            t0 = time.perf_counter()
+            state = state0
+            for c in steps:
+                pool.rollout(be.models, be._datas, state, c, skip_checks=True, nstep=nsub, state=step_state,
+                             sensordata=step_sens)
+                state = step_state[:, -1].copy()
+            rates["per_step"].append(chunk * num_envs / (time.perf_counter() - t0))
+            t0 = time.perf_counter()
+            pool.rollout(be.models, be._datas, state0, ctrl, skip_checks=True, nstep=chunk * nsub, state=out_state,
+                         sensordata=out_sens)
+            rates["chunked"].append(chunk * num_envs / (time.perf_counter() - t0))
+            pb.update(1)
     env.close()
-    return {"rollout_steps_per_s": calls * chunk * num_envs / dt}
+    return {k: float(np.median(v)) for k, v in rates.items()} | {"threads": be.threads, "nsub": nsub,
+                                                                   "rounds": len(rates["env"])}
 
 
-def bench_sim(num_envs: int = 64, seconds: float = 20.0, threads: int = 0, progress: bool = True,
-              backend: str = "cpu") -> dict:
+def bench_sim(num_envs: int = 256, seconds: float = 20.0, threads: int = 0, progress: bool = True,
+              backend: str = "cpu", action_mode: str = "cartesian") -> dict:
     if backend == "warp":
         return bench_warp(num_envs, seconds, threads, progress)
-    env = bench_env(num_envs, seconds / 2, threads, progress=progress)
-    raw = bench_rollout(num_envs, seconds / 2, threads)
+    r = bench_cpu(num_envs, seconds, threads, action_mode=action_mode, progress=progress)
     return {
         "num_envs": num_envs,
-        "threads": env["threads"],
+        "action_mode": action_mode,
+        "threads": r["threads"],
         "cpu_count": os.cpu_count(),
-        "substeps": env["nsub"],
-        "env_steps_per_s": round(env["env_steps_per_s"], 1),
-        "rollout_steps_per_s": round(raw["rollout_steps_per_s"], 1),
-        "ratio": round(env["env_steps_per_s"] / raw["rollout_steps_per_s"], 3),
+        "substeps": r["nsub"],
+        "rounds": r["rounds"],
+        "env_steps_per_s": round(r["env"], 1),
+        "rollout_steps_per_s": round(r["per_step"], 1),
+        "rollout_chunked_steps_per_s": round(r["chunked"], 1),
+        "ratio": round(r["env"] / r["per_step"], 3),
+        "ratio_chunked": round(r["env"] / r["chunked"], 3),
     }
 
 

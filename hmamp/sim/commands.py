@@ -57,7 +57,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from hmamp.fileio import write_json
     from hmamp.sim.bench import bench_sim
 
-    res = bench_sim(args.envs, args.seconds, args.threads, backend=args.backend)
+    res = bench_sim(args.envs, args.seconds, args.threads, backend=args.backend, action_mode=args.action_mode)
     print(json.dumps(res, indent=2))
     if args.json:
         write_json(args.json, res)
@@ -77,7 +77,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser("bench", help="benchmarks")
     bsub = bench.add_subparsers(dest="command", metavar="<command>", required=True)
     b = bsub.add_parser("sim", help="HammerEnv control steps/s vs raw mujoco.rollout")
-    b.add_argument("--envs", type=_positive(int), default=64)
+    b.add_argument("--envs", type=_positive(int), default=256, help="environments (default 256, the prior preset's)")
+    b.add_argument("--action-mode", choices=("absolute", "cartesian"), default="cartesian",
+                   help="the env's action mapping (default cartesian, the presets')")
     b.add_argument("--seconds", type=_positive(float), default=20.0, help="total measuring time (half each)")
     b.add_argument("--threads", type=int, default=0, help="0: one per CPU core")
     b.add_argument("--backend", choices=("cpu", "warp"), default="cpu",
