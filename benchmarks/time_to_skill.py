@@ -64,6 +64,12 @@ def frechet_ratio(e: dict, baseline: float, baseline_floor: float | None) -> flo
     return float((e["frechet_m"] - floor) / excess) if excess > 0 else float("nan")
 
 
+def skilled(e: dict, baseline: float, baseline_floor: float | None) -> bool:
+    """The whole skill at look ``e``: knocks and wind-up (:func:`hmamp.eval.looks.knocks_with_swing`)
+    and the head path above its floor within half of the baseline's."""
+    return knocks_with_swing(e) and frechet_ratio(e, baseline, baseline_floor) <= FRECHET_RATIO_GOAL
+
+
 def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, trials: int, seed: int, humans,
                        stop_when=None, label: str = "", resume: bool = False) -> tuple[list[dict], dict[str, float]]:
     """Train until ``minutes`` of training wall time, evaluating every ``eval_minutes`` (and at the end).
@@ -162,14 +168,14 @@ def main(argv: list[str] | None = None) -> int:
         report["rl_noamp"] = {"evaluations": b_evals, "throughput": b_tp}
     report["baseline_frechet_m"], report["baseline_floor_m"] = baseline, baseline_floor
 
-    def skilled(e: dict) -> bool:
-        return knocks_with_swing(e) and frechet_ratio(e, baseline, baseline_floor) <= FRECHET_RATIO_GOAL
+    def reached_skill(e: dict) -> bool:
+        return skilled(e, baseline, baseline_floor)
 
     t0 = time.time()
     evals, tp = train_and_evaluate(cfg, out / "hmamp", args.minutes, args.eval_minutes, args.trials, args.seed,
-                                   humans, stop_when=None if args.full else skilled, label="hmamp",
+                                   humans, stop_when=None if args.full else reached_skill, label="hmamp",
                                    resume=args.resume)
-    reached = next((e for e in evals if skilled(e)), None)
+    reached = next((e for e in evals if reached_skill(e)), None)
     swinging = next((e for e in evals if knocks_with_swing(e)), None)
     report["hmamp"] = {"evaluations": evals, "throughput": tp, "wall_minutes_with_eval": (time.time() - t0) / 60}
     report["time_to_skill_minutes"] = reached["train_minutes"] if reached else None

@@ -32,8 +32,15 @@ def look(runner, policy_path: Path, trials: int, seed: int, humans) -> dict[str,
     pose on nails of placement ``seed`` (the training env's settings); ``humans`` as
     :func:`hmamp.eval.evaluate.human_reference` returns them."""
     runner.export(policy_path)
-    env_cfg = dataclasses.replace(runner.cfg.env, num_envs=min(trials, 100))
-    controller = ev.PolicyController(load_policy(policy_path, obs_layout=runner.obs_layout))
+    e = look_at_policy(policy_path, runner.cfg.env, trials, seed, humans, runner.obs_layout)
+    return {"iteration": runner.iteration, "train_minutes": runner.elapsed_s / 60.0,
+            "env_steps": runner.total_steps, **e}
+
+
+def look_at_policy(policy_path: Path, env_cfg, trials: int, seed: int, humans, obs_layout=None) -> dict[str, float]:
+    """:func:`look`'s rates and distances for a saved ``policy.pt`` in envs of ``env_cfg``."""
+    env_cfg = dataclasses.replace(env_cfg, num_envs=min(trials, 100))
+    controller = ev.PolicyController(load_policy(policy_path, obs_layout=obs_layout))
     placements = ev.nail_placements(env_cfg, trials, seed)
     result = ev.run_trials(controller, env_cfg, placements, seed, humans[0], show_progress=False, human_angles=humans[1])
     success = np.array([t.metrics.success for t in result])
@@ -42,9 +49,6 @@ def look(runner, policy_path: Path, trials: int, seed: int, humans) -> dict[str,
     floor = np.array([t.metrics.frechet_floor for t in result], dtype=np.float64)
     knocked = np.isfinite(frechet)
     return {
-        "iteration": runner.iteration,
-        "train_minutes": runner.elapsed_s / 60.0,
-        "env_steps": runner.total_steps,
         "success": float(success.mean()),
         "swing": float((rise >= BACKSWING_RISE).mean()),
         "head_rise_median_m": float(np.median(rise)),

@@ -102,6 +102,9 @@ class MotionConfig:
         upswing_height: m; the clips start where the head, winding up, first stands this high
             above the strike point (0 = whole clips). The published clips start with the hammer
             on the nail; the arm starts 0.275 m above it.
+        speed_cap: m/s; each clip retimed so that its tool head never moves faster
+            (:func:`hmamp.motion.retime.cap_head_speed`: the fast strokes slowed to it, the slow
+            top of the swing in real time), before ``time_scale`` applies (0 = off).
     """
 
     clips: list[str] = field(default_factory=list)
@@ -109,6 +112,7 @@ class MotionConfig:
     features: str = "all"
     time_scale: float = 1.0
     upswing_height: float = 0.0
+    speed_cap: float = 0.0
 
 
 @dataclass
@@ -273,6 +277,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
          "'beat' needs env.strike_after_steps > 0"),
         (m.history >= 1, "motion.history", "must be >= 1"),
         (m.time_scale > 0, "motion.time_scale", "must be > 0"),
+        (m.speed_cap >= 0, "motion.speed_cap", "must be >= 0 (m/s; 0 = off)"),
         (m.upswing_height >= 0, "motion.upswing_height", "must be >= 0 (m)"),
         (m.features in AMP_FEATURE_SETS, "motion.features", "must be 'all', 'tool', 'swing' or 'head'"),
         (bc.steps >= 0 and bc.episodes >= 1, "bc.steps", "bc.steps must be >= 0 and bc.episodes >= 1"),

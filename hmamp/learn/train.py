@@ -24,6 +24,7 @@ from hmamp.learn.config import TrainConfig, validate
 from hmamp.learn.logger import METRICS_FILE, MetricsCSV
 from hmamp.learn.runner import CHECKPOINT_FILE, AMPRunner
 from hmamp.motion.clip import reference_clips
+from hmamp.motion.retime import cap_head_speed
 from hmamp.sim.env import HammerEnv
 from hmamp.sim.start_poses import motion_start_poses
 
@@ -54,6 +55,7 @@ def make_runner(cfg: TrainConfig, out_dir: str | Path | None = None, progress: b
     seed_everything(seed)
     needs_clips = cfg.style_weight > 0 or cfg.bc.steps > 0 or cfg.bc.anchor_steps > 0 or cfg.env.start_pose_fraction > 0
     clips = reference_clips(cfg.motion.clips, cfg.motion.upswing_height) if needs_clips else []
+    clips = [cap_head_speed(c, cfg.motion.speed_cap) for c in clips]
     # the strike's time budget uses exactly PPO's discount
     env = HammerEnv(dataclasses.replace(cfg.env, reward_gamma=cfg.ppo.gamma), seed=seed)
     if cfg.env.start_pose_fraction > 0:  # reference state initialisation from the clips
