@@ -41,6 +41,6 @@ def test_dppcp_knocks_the_nail_on_random_placements():
     trials = run_trials(DPPCPController(), cfg, placements, seed=123, human_paths=[], show_progress=False)
     hits = np.mean([t.metrics.success for t in trials])
     assert hits >= 0.95, f"DPPCP knocked {hits:.0%} of 20 placements"
-    assert all(t.metrics.knock_impulse > 0 for t in trials if t.metrics.success)
+    assert all(t.metrics.impact_impulse > 0 for t in trials if t.metrics.success)
     assert np.nanmean([t.metrics.vertical_ratio for t in trials]) > 0.8  # it comes down, not sideways
     assert not any(t.metrics.backswing for t in trials)

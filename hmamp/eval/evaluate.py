@@ -24,6 +24,7 @@ from hmamp.eval import metrics
 from hmamp.eval.methods import LEARNED_METHODS, METHODS
 from hmamp.motion.features import HEAD, PIVOT, strike_plane_rotation
 from hmamp.progress import bar
+from hmamp.sim.blows import CONTACT_FORCE
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 SHIPPED_POLICIES = {m: f"runs/{m}/policy.pt" for m in LEARNED_METHODS}
@@ -33,11 +34,22 @@ FORCE_WINDOW = 10  # control steps before the knock kept in the force trace
 # (key, label, unit, scale for display); every metric of metrics.TrialMetrics, in table order.
 METRIC_ROWS = (
     ("success", "success rate", "%", 100.0),
-    ("knock_impulse", "knock impulse", "N*s", 1.0),
-    ("arm_energy", "arm energy to knock", "J", 1.0),
-    ("efficiency", "energy efficiency I/E", "s/m", 1.0),
-    ("arm_energy_signed", "signed energy to knock", "J", 1.0),
-    ("efficiency_signed", "efficiency I/E signed", "s/m", 1.0),
+    ("impact_impulse", "impact impulse (the blow)", "N*s", 1.0),
+    ("pressing_impulse", "pressing impulse after it", "N*s", 1.0),
+    ("contact_impulse", "contact impulse (<=20 ms)", "N*s", 1.0),
+    ("peak_force", "peak nail force", "N", 1.0),
+    ("impact_duration", "impact duration", "ms", 1000.0),
+    ("contact_duration", "contact duration", "ms", 1000.0),
+    ("impact_momentum", "head momentum at contact", "N*s", 1.0),
+    ("depth_per_blow", "nail depth per blow", "mm", 1000.0),
+    ("arm_energy_positive", "positive work to knock", "J", 1.0),
+    ("arm_energy", "absolute work to knock", "J", 1.0),
+    ("arm_energy_signed", "signed work to knock", "J", 1.0),
+    ("potential_change", "arm potential energy change", "J", 1.0),
+    ("kinetic_at_contact", "arm kinetic energy at contact", "J", 1.0),
+    ("efficiency", "efficiency I_impact/E_positive", "s/m", 1.0),
+    ("efficiency_abs", "efficiency I_impact/E_abs", "s/m", 1.0),
+    ("efficiency_signed", "efficiency I_impact/E_signed", "s/m", 1.0),
     ("impact_speed", "head speed at contact", "m/s", 1.0),
     ("impact_joint_speed", "top joint speed at contact", "% lim", 100.0),
     ("vertical_ratio", "vertical force ratio", "", 1.0),
@@ -50,6 +62,8 @@ METRIC_ROWS = (
     ("backswing", "backswing rate", "%", 100.0),
     ("head_rise", "max head rise", "m", 1.0),
 )
+# shown with their trial counts: defined only where the head touched (or the signal exists)
+COUNTED = ("efficiency_signed", "vertical_ratio", "frechet", "frechet_floor", "arm_frechet", "time_to_knock")
 
 
 class Controller(Protocol):
@@ -82,6 +96,8 @@ class Trial:
     force_t: np.ndarray  # (W,) s, end of each step relative to the knock step's end (0 = knock)
     force_mean: np.ndarray  # (W, 3) N, step-mean nail force (impulse / dt)
     force_peak: np.ndarray  # (W,) N, peak nail force within each step
+    blow_t: np.ndarray  # (S,) s, physics substeps relative to the blow's first contact substep (0)
+    blow_force: np.ndarray  # (S,) N, |F| on the nail at those substeps
 
     def trace(self) -> dict[str, Any]:
         return {
@@ -89,6 +105,9 @@ class Trial:
             "force_t": np.round(self.force_t, 5).tolist(),
             "force_mean": np.round(self.force_mean, 3).tolist(),
             "force_peak": np.round(self.force_peak, 3).tolist(),
+            "blow_t": np.round(self.blow_t, 5).tolist(),
+            "blow_force": np.round(self.blow_force, 2).tolist(),
+            "impact_duration": _clean({"s": self.metrics.impact_duration})["s"],  # s; null if unknown
         }
 
 
@@ -206,12 +225,28 @@ def robot_angle_path(keypoints: np.ndarray, stop: int, rotation: np.ndarray) -> 
     return authors_angles(kp) * math.pi
 
 
-def _force_trace(sig: dict[str, np.ndarray], span, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def force_trace(sig: dict[str, np.ndarray], span, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per control step up to ``FORCE_WINDOW`` steps before the knock to the contact's end: the
+    time to the knock step's end (s), the step-mean force (N, 3) and the step's peak force (N)."""
     end = len(sig["peak_force"]) if span is None else span[1]
     knock = end - 1 if span is None else span[0]
     lo = max(0, knock - FORCE_WINDOW)
     steps = np.arange(lo, end)
     return (steps - knock) * dt, sig["impulse"][lo:end] / dt, sig["peak_force"][lo:end]
+
+
+def blow_trace(sig: dict[str, np.ndarray], span, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The nail force at every physics substep from the step before the knock to the trial's end:
+    ``(t, |F|)``, t in s relative to the first contact substep of the knock step; empty without a
+    knock or without the substep signal."""
+    if span is None or "force_trace" not in sig:
+        return np.zeros(0), np.zeros(0)
+    trace = np.asarray(sig["force_trace"], np.float64)
+    nsub = trace.shape[1]
+    lo = max(0, span[0] - 1)
+    first = span[0] * nsub + int(np.argmax(trace[span[0]] > CONTACT_FORCE))
+    t = (np.arange(lo * nsub, trace.shape[0] * nsub) - first + 1) * dt / nsub  # each substep's end
+    return t, trace[lo:].reshape(-1)
 
 
 def run_trials(
@@ -233,6 +268,7 @@ def run_trials(
     dt = float(env_cfg.control_dt)
     steps = int(env_cfg.episode_steps)
     trials: list[Trial] = []
+    mechanics = metrics.ArmMechanics(env.model)
     with bar(len(placements), desc, unit="trial", disable=not show_progress) as pbar:
         for b0 in range(0, len(placements), n_env):
             batch = placements[b0 : b0 + n_env]
@@ -244,6 +280,7 @@ def run_trials(
             target = env.targets()
             rot = strike_plane_rotation(kp0[:, PIVOT], target)
             head0 = kp0[:, HEAD].copy()
+            start_q, start_qd = env.backend.qpos[:, :7].copy(), env.backend.qvel[:, :7].copy()
             rec: dict[str, list[np.ndarray]] = {}
             keypoints = [kp0]
             alive = np.ones(n_env, dtype=bool)
@@ -267,8 +304,11 @@ def run_trials(
                 m, path, span = metrics.trial_metrics(sig, success[i], dt, head0[i], rot[i], target[i], human_paths)
                 if span is not None and human_angles:
                     m.arm_frechet = metrics.mean_frechet(robot_angle_path(kps[i], span[0] + 1, rot[i]), human_angles)
-                ft, fm, fp = _force_trace(sig, span, dt)
-                trials.append(Trial(b0 + i, (float(batch[i, 0]), float(batch[i, 1])), m, path, ft, fm, fp))
+                m.potential_change, m.kinetic_at_contact = metrics.energy_to_knock(
+                    mechanics, (start_q[i], start_qd[i]), sig["qpos"], sig["qvel"], span)
+                ft, fm, fp = force_trace(sig, span, dt)
+                bt, bf = blow_trace(sig, span, dt)
+                trials.append(Trial(b0 + i, (float(batch[i, 0]), float(batch[i, 1])), m, path, ft, fm, fp, bt, bf))
             pbar.update(nb)
     return trials
 
@@ -305,9 +345,10 @@ def format_table(summaries: dict[str, dict[str, dict[str, float]]]) -> str:
     for key, label, unit, scale in METRIC_ROWS:
         cells = []
         for m in methods:
-            s = summaries[m][key]
-            ci = f" ± {_fmt(s['ci95'] * scale)}" if math.isfinite(s["ci95"]) else ""
-            cells.append(f"{_fmt(s['mean'] * scale)}{ci}" + (f" (n={s['n']})" if key in ("vertical_ratio", "frechet", "frechet_floor", "arm_frechet", "time_to_knock") else ""))
+            s = summaries[m].get(key, {"mean": None, "ci95": None, "n": 0})
+            mean, half = (float("nan") if s[k] is None else s[k] for k in ("mean", "ci95"))  # null in JSON
+            ci = f" ± {_fmt(half * scale)}" if math.isfinite(half) else ""
+            cells.append(f"{_fmt(mean * scale)}{ci}" + (f" (n={s['n']})" if key in COUNTED else ""))
         rows.append([label, unit, *cells])
     widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
     lines = ["  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip() for r in rows]
@@ -324,7 +365,8 @@ def env_summary(env_cfg) -> dict[str, Any]:
 def result_dict(
     method: str, source: str, seed: int, env_cfg, trials: Sequence[Trial], human_paths: Sequence[np.ndarray] = ()
 ) -> dict[str, Any]:
-    """The JSON document of one evaluation (what ``hmamp report --eval`` reads)."""
+    """The JSON document of one evaluation (what ``hmamp report --eval`` reads); ``env_cfg`` an
+    :class:`EnvConfig` or a dict of the settings to record. Undefined values are null."""
     return {
         "format": "hmamp-eval",
         "version": 1,
@@ -332,9 +374,9 @@ def result_dict(
         "source": source,
         "seed": seed,
         "trials": len(trials),
-        "env": env_summary(env_cfg),
+        "env": dict(env_cfg) if isinstance(env_cfg, dict) else env_summary(env_cfg),
         "units": {key: unit for key, _, unit, _ in METRIC_ROWS},
-        "summary": summarize(trials),
+        "summary": {k: _clean(v) for k, v in summarize(trials).items()},
         "per_trial": [{"trial": t.index, "nail_x": t.nail_xy[0], "nail_y": t.nail_xy[1], **_clean(t.metrics.as_dict())} for t in trials],
         "traces": [t.trace() for t in trials],
         "human_paths": [np.round(np.asarray(h), 5).tolist() for h in human_paths],

@@ -161,3 +161,31 @@ def fig_nail_force(evals: Sequence[dict], path: Path) -> None:
 
 
 # ----------------------------------------------------------------------------------------- report
+
+
+def fig_blow(evals: Sequence[dict], path: Path, max_trials: int = 5) -> None:
+    """(e) The blow at physics-substep resolution: ``|F|`` on the nail against the time from the
+    blow's first contact, one panel per method, up to ``max_trials`` trials each; the shaded span
+    is each trial's impact phase (:mod:`hmamp.sim.blows`), the rest of the contact is pressing."""
+    plt = _plt()
+    evals = [e for e in evals if any(tr.get("blow_t") for tr in e.get("traces", []))]
+    fig, axes = plt.subplots(1, max(len(evals), 1), figsize=(3.6 * max(len(evals), 1), 3.4), sharey=True, squeeze=False)
+    for ax, e in zip(axes[0], evals):
+        color = METHOD_COLOR.get(e["method"], None)
+        shown = [tr for tr in e["traces"] if tr.get("blow_t")][:max_trials]
+        for tr in shown:
+            t = np.asarray(tr["blow_t"]) * 1000.0
+            ax.plot(t, tr["blow_force"], color=color, lw=1, alpha=0.8, drawstyle="steps-pre")
+            impact = tr.get("impact_duration") or 0.0
+            if impact > 0:
+                ax.axvspan(-np.min(np.diff(t)) if len(t) > 1 else 0.0, impact * 1000.0, color=color, alpha=0.08)
+        ax.set_title(METHOD_LABEL.get(e["method"], e["method"]))
+        ax.set_xlabel("time from first contact, ms")
+        ax.set_xlim(-5, 25)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("nail force |F|, N (shaded: impact)")
+    if not evals:
+        _no_data(axes[0][0], "no blows in the evaluation traces")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

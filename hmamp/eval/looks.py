@@ -56,7 +56,7 @@ def look_at_policy(policy_path: Path, env_cfg, trials: int, seed: int, humans, o
         # the least the knocking trials could score from where the arm starts (metrics.frechet_floor)
         "frechet_floor_m": float(floor[knocked].mean()) if knocked.any() else float("nan"),
         "arm_frechet_rad": float(np.nanmean([t.metrics.arm_frechet for t in result])) if knocked.any() else float("nan"),
-        "impulse_ns": float(np.mean([t.metrics.knock_impulse for t in result])),
+        "impulse_ns": float(np.mean([t.metrics.impact_impulse for t in result])),
     }
 
 

@@ -1,4 +1,4 @@
-"""``hmamp report``: the comparison table beside the authors' Table I, four figures, videos.
+"""``hmamp report``: the comparison table beside the authors' Table I, five figures, videos.
 
 Everything is written into a temporary folder beside ``out`` and renamed into place at the end,
 so an interrupted report leaves the previous one (or none), never half of one.
@@ -8,6 +8,7 @@ Figures (PNG, matplotlib Agg):
   (b) ``discriminator.png``     discriminator loss and gradient penalty per iteration
   (c) ``head_paths.png``        hammer-head paths of each method and the human clips, strike plane x-z
   (d) ``nail_force.png``        nail force over time around the knock
+  (e) ``blow.png``              the blow at substep resolution, the impact phase marked
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import numpy as np
 
 from hmamp.errors import UserError
 from hmamp.fileio import ensure_writable_dir
-from hmamp.eval.figures import METHOD_LABEL, METHOD_ORDER, fig_curves, fig_head_paths, fig_nail_force, ordered
+from hmamp.eval.figures import METHOD_LABEL, METHOD_ORDER, fig_blow, fig_curves, fig_head_paths, fig_nail_force, ordered
 
 # SPEC section 8: the authors' Table I, in their units (only ratios carry over).
 AUTHORS_TABLE = {
@@ -34,11 +35,17 @@ AUTHORS_TABLE = {
     "vertical_ratio": {"hmamp": 0.99, "dppcp": 0.99, "rl-noamp": 0.91},
     "frechet": {"hmamp": 0.29, "dppcp": 0.88, "rl-noamp": 1.36},
 }
+# (our metric, label, display unit, scale, the paper's row it is set against or None)
 TABLE_ROWS = (
-    ("knock_impulse", "knock impulse", "N·s"),
-    ("efficiency", "energy efficiency", "s/m"),
-    ("vertical_ratio", "vertical force ratio", ""),
-    ("frechet", "Fréchet distance", "m"),
+    ("impact_impulse", "knock impulse: the impact", "N·s", 1.0, "knock_impulse"),
+    ("contact_impulse", "knock impulse: whole contact (≤20 ms)", "N·s", 1.0, "knock_impulse"),
+    ("peak_force", "peak nail force", "N", 1.0, None),
+    ("depth_per_blow", "nail depth per blow", "mm", 1000.0, None),
+    ("impact_speed", "head speed at contact", "m/s", 1.0, None),
+    ("efficiency", "energy efficiency I_impact / E_positive", "s/m", 1.0, "efficiency"),
+    ("efficiency_signed", "energy efficiency I_impact / E_signed (paper's E)", "s/m", 1.0, "efficiency"),
+    ("vertical_ratio", "vertical force ratio", "", 1.0, "vertical_ratio"),
+    ("frechet", "Fréchet distance", "m", 1.0, "frechet"),
 )
 
 def load_eval(path: str | Path) -> dict[str, Any]:
@@ -73,20 +80,20 @@ def table_i(evals: Sequence[dict]) -> list[list[str]]:
     for m in methods:
         header += [f"{METHOD_LABEL[m]} ours", f"{METHOD_LABEL[m]} paper"]
     rows = [header]
-    for key, label, unit in TABLE_ROWS:
+    for key, label, unit, scale, paper_key in TABLE_ROWS:
         row = [f"{label} ({unit})" if unit else label]
-        base = _num(by["dppcp"]["summary"][key]["mean"]) if "dppcp" in by else float("nan")
-        paper = AUTHORS_TABLE[key]
+        base = _num(by["dppcp"]["summary"].get(key, {}).get("mean")) if "dppcp" in by else float("nan")
+        paper = AUTHORS_TABLE.get(paper_key, {})
         for m in methods:
             if m in by:
-                s = by[m]["summary"][key]
+                s = by[m]["summary"].get(key, {"mean": None, "ci95": None})
                 mean, ci = _num(s["mean"]), _num(s["ci95"])
-                cell = _fmt(mean) + (f" ± {_fmt(ci, 2)}" if math.isfinite(ci) else "")
+                cell = _fmt(mean * scale) + (f" ± {_fmt(ci * scale, 2)}" if math.isfinite(ci) else "")
                 if math.isfinite(base) and base != 0 and math.isfinite(mean):
                     cell += f" (×{mean / base:.2f})"
             else:
                 cell = "not evaluated"
-            row += [cell, f"{_fmt(paper[m])} (×{paper[m] / paper['dppcp']:.2f})" if m in paper else "– (not in the paper)"]
+            row += [cell, f"{_fmt(paper[m])} (×{paper[m] / paper['dppcp']:.2f})" if m in paper else "–"]
         rows.append(row)
     return rows
 
@@ -130,6 +137,7 @@ def _page(evals: Sequence[dict], runs: Sequence[str | Path], videos: dict[str, s
         ("(b) discriminator loss and gradient penalty", "discriminator.png"),
         ("(c) hammer-head paths against the human clips, strike plane", "head_paths.png"),
         ("(d) nail force over time at the knock", "nail_force.png"),
+        ("(e) the blow: nail force at every 2 ms physics substep from first contact, impact phase shaded", "blow.png"),
     ]
     md = ["# HMAMP evaluation report", ""]
     md += ["## Table I, ours beside the authors'", "",
@@ -194,6 +202,7 @@ def write_report(
         fig_curves(runs, ("disc_loss", "grad_pen"), ("discriminator loss", "gradient penalty"), tmp / "discriminator.png")
         fig_head_paths(docs, tmp / "head_paths.png")
         fig_nail_force(docs, tmp / "nail_force.png")
+        fig_blow(docs, tmp / "blow.png")
         for e in docs:
             (tmp / f"eval_{e['method']}.json").write_text(json.dumps(e) + "\n")
         made: dict[str, str] = {}

@@ -1,11 +1,19 @@
-"""Blows on the nail: counting them, each one's impulse over its whole contact, the impact speeds.
+"""Blows on the nail: counting them, each one's impact and pressing impulse, the impact speeds.
 
 A blow is knocked in the control step whose peak head-nail force first passes ``knock_force``
-while the head is *armed*; its impulse is the contact force integrated from its first contact
-substep until the contact separates, for at most ``BLOW_WINDOW`` s (an impact here lasts 2-6 ms;
-a longer contact is the arm pressing, not the blow), which may run into the next control step.
-The head is armed at an episode's start and again once it has lifted ``clear_height`` above the
-nail head after a blow, so a hammer resting on the nail is no second blow.
+while the head is *armed*. Its *contact* runs from its first contact substep until the contact
+separates, for at most ``BLOW_WINDOW`` s (which may run into the next control step); the head is
+armed at an episode's start and again once it has lifted ``clear_height`` above the nail head
+after a blow, so a hammer resting on the nail is no second blow.
+
+The contact is split in two, here and nowhere else:
+
+* the **impact phase**: the first force pulse. It exists only if the head closes on the nail
+  faster than ``REST_SPEED`` over the substep before the contact (a head that touches at rest and
+  then pushes has no impact), and it ends at the first separation or once the force falls under
+  ``PULSE_END`` of the pulse's peak so far (the half-maximum convention of a pulse's width), or
+  with the window. For a free head this impulse is the momentum the blow took from it, m*dv.
+* the **pressing phase**: the rest of the contact (the arm's servo pushing on a stopped head).
 """
 
 from __future__ import annotations
@@ -13,7 +21,11 @@ from __future__ import annotations
 import numpy as np
 
 CONTACT_FORCE = 1.0  # N: a head-nail force above this is contact
-BLOW_WINDOW = 0.02  # s: a blow's impulse is integrated at most this long from its first contact
+BLOW_WINDOW = 0.02  # s: a blow's contact is followed at most this long from its first contact
+REST_SPEED = 0.01  # m/s: a head closing on the nail slower than this touches it at rest
+PULSE_END = 0.5  # the impact's force pulse ends once the force falls under this share of its peak
+
+NONE, IMPACT, PRESSING = 0, 1, 2  # the phase of a blow's contact
 
 
 class Blows:
@@ -31,6 +43,8 @@ class Blows:
         self.window = int(round(BLOW_WINDOW / timestep))  # substeps
         self.count = np.zeros(n, np.int64)  # blows counted this episode
         self.left = np.zeros(n, np.int64)  # substeps left in the current blow's window
+        self.phase = np.zeros(n, np.int64)  # NONE, IMPACT or PRESSING
+        self.pulse_peak = np.zeros(n)  # N, the impact pulse's largest force so far
         self.armed = np.ones(n, bool)
         self.head_hist = np.zeros((n, 2, 3))  # the head at the last two substeps, m
         self.qvel_hist = np.zeros((n, 2, 7))  # the joint speeds there, rad/s
@@ -39,34 +53,63 @@ class Blows:
         """Episodes ``ids`` start with the head at ``head (k, 3)`` m, joints at ``qvel (k, 7)`` rad/s."""
         self.count[ids] = 0
         self.left[ids] = 0
+        self.phase[ids] = NONE
+        self.pulse_peak[ids] = 0.0
         self.armed[ids] = True
         self.head_hist[ids] = head[:, None, :]
         self.qvel_hist[ids] = qvel[:, None, :]
 
     def step(self, force: np.ndarray, fmag: np.ndarray, head: np.ndarray, nail: np.ndarray,
-             stopped: np.ndarray) -> dict[str, np.ndarray]:
+             stopped: np.ndarray, head_sub: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """One control step: ``force (N, nsub, 3)`` and ``fmag (N, nsub)`` N at every substep,
-        ``head``, ``nail (N, 3)`` m at its end, ``stopped`` envs (a failure) knock nothing.
-        Returns ``knock`` (a blow starts), ``over`` (a blow's window closed) and the blows'
-        ``impulse (N, 3)`` N*s in this step."""
-        nsub = fmag.shape[1]
+        ``head``, ``nail (N, 3)`` m at its end, ``stopped`` envs (a failure) knock nothing,
+        ``head_sub (N, nsub, 3)`` m the head at every substep (without it every blow is an impact).
+        Call before :meth:`impact` (it reads the head history that :meth:`impact` moves on).
+
+        Returns ``knock`` (a blow starts), ``over`` (a blow's window closed), and the blows' part
+        of this step: ``impulse`` (N, 3) N*s over the whole contact, ``impact_impulse`` and
+        ``pressing_impulse`` (N, 3) N*s over its two phases, ``impact_time`` and ``contact_time``
+        (N,) s."""
+        n, nsub = fmag.shape
+        dt = self.timestep
         contact = fmag > CONTACT_FORCE
         knock = (fmag.max(axis=1) >= self.knock_force) & self.armed & ~stopped
         self.count += knock
         self.armed &= ~knock
-        idx = np.arange(nsub)[None, :]
-        start = np.where(knock, np.argmax(contact, axis=1), 0)  # where the blow's window opens
-        self.left = np.where(knock, self.window, self.left)
+        start = np.where(knock, np.argmax(contact, axis=1), -1)  # the blow's first contact substep
+        closing = self._closing_speed(contact, head_sub) > REST_SPEED if head_sub is not None else np.ones(n, bool)
         open_ = knock | (self.left > 0)  # a blow's window is open in this step
-        active = open_[:, None] & (idx >= start[:, None])
-        separated = active & ~contact
-        first_gap = np.where(separated.any(axis=1), np.argmax(separated, axis=1), nsub)
-        window = active & (idx < first_gap[:, None]) & (idx < (start + self.left)[:, None])
-        self.left = np.where(first_gap < nsub, 0, np.maximum(self.left - window.sum(axis=1), 0))
-        impulse = (force * window[..., None]).sum(axis=1) * self.timestep
+        impulse, impact = np.zeros((n, 3)), np.zeros((n, 3))
+        impact_time, contact_time = np.zeros(n), np.zeros(n)
+        for j in range(nsub):
+            opens = start == j
+            self.left = np.where(opens, self.window, self.left)
+            self.phase = np.where(opens, np.where(closing, IMPACT, PRESSING), self.phase)
+            self.pulse_peak = np.where(opens, 0.0, self.pulse_peak)
+            in_window = self.left > 0
+            self.left = np.where(in_window & ~contact[:, j], 0, self.left)  # separated: the blow is over
+            on = in_window & contact[:, j]
+            self.pulse_peak = np.where(on & (self.phase == IMPACT), np.maximum(self.pulse_peak, fmag[:, j]), self.pulse_peak)
+            pulse_over = (self.phase == IMPACT) & (fmag[:, j] < PULSE_END * self.pulse_peak)
+            self.phase = np.where(pulse_over, PRESSING, self.phase)
+            hit = on & (self.phase == IMPACT)
+            impulse += force[:, j] * (on * dt)[:, None]
+            impact += force[:, j] * (hit * dt)[:, None]
+            contact_time += on * dt
+            impact_time += hit * dt
+            self.left = np.maximum(self.left - on, 0)
+            self.phase = np.where(self.left > 0, self.phase, NONE)
         over = open_ & (self.left == 0)  # (also when its contact ended exactly at the last step's end)
         self.armed |= (self.left == 0) & (head[:, 2] - nail[:, 2] >= self.clear_height)
-        return {"knock": knock, "over": over, "impulse": impulse}
+        return {"knock": knock, "over": over, "impulse": impulse, "impact_impulse": impact,
+                "pressing_impulse": impulse - impact, "impact_time": impact_time, "contact_time": contact_time}
+
+    def _closing_speed(self, contact: np.ndarray, head_sub: np.ndarray) -> np.ndarray:
+        """The head's downward speed (N,) m/s over the substep before the step's first contact."""
+        heads = np.concatenate([self.head_hist, head_sub], axis=1)
+        k = np.argmax(contact, axis=1) + 2  # the first contact's index in ``heads``
+        rows = np.arange(len(k))
+        return (heads[rows, k - 2, 2] - heads[rows, k - 1, 2]) / self.timestep
 
     def impact(self, fmag: np.ndarray, head: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Head speed (N,) m/s and joint speeds as fractions of their limits (N, 7) over the substep

@@ -264,7 +264,8 @@ class HammerEnv:
 
         diverged |= ~np.isfinite(sens).all(axis=(1, 2))
         failure = failed_contact & ~diverged
-        blow = self.blows.step(force, fmag, head, nail, failure | diverged)
+        head_sub = sens[:, :, self._s_kp[6]]  # (N, nsub, 3) the head at every substep
+        blow = self.blows.step(force, fmag, head, nail, failure | diverged, head_sub)
         early = blow["knock"] & (self._step < cfg.strike_after_steps)  # before the beat: a failure
         failure |= early
         knock = blow["knock"] & ~early
@@ -295,7 +296,6 @@ class HammerEnv:
         self._return += reward
         self._prev_action[:] = a
 
-        head_sub = sens[:, :, self._s_kp[6]]  # (N, nsub, 3) the head at every substep
         impact_speed, impact_qvel = self.blows.impact(fmag, head_sub, qvel[:, :, :7])
         info: dict[str, Any] = {
             "reward_terms": terms,
@@ -312,15 +312,23 @@ class HammerEnv:
             "signals": {
                 "impulse": impulse.astype(np.float32),  # N*s, every head-nail contact of the step
                 "blow_impulse": blow["impulse"].astype(np.float32),  # N*s, the blow's contact only
+                # its two phases (hmamp.sim.blows): the first force pulse, then the arm pressing
+                "impact_impulse": blow["impact_impulse"].astype(np.float32),  # N*s
+                "pressing_impulse": blow["pressing_impulse"].astype(np.float32),  # N*s
+                "impact_time": blow["impact_time"].astype(np.float32),  # s of the impact phase in this step
+                "contact_time": blow["contact_time"].astype(np.float32),  # s of the blow's contact in this step
                 "peak_force": peak_force.astype(np.float32),
                 "force_trace": fmag.astype(np.float32),  # (N, nsub) |F| at every physics substep, N
                 "energy": energy.astype(np.float32),
                 # sum_i integral tau_i omega_i dt: the work the arm gets back while lowering counts against it
                 "energy_signed": (power.sum(axis=(1, 2)) * dt).astype(np.float32),
+                # sum_i integral max(tau_i omega_i, 0) dt, J: what motors without regeneration draw
+                "energy_positive": (np.maximum(power, 0.0).sum(axis=(1, 2)) * dt).astype(np.float32),
                 "impact_speed": impact_speed.astype(np.float32),  # m/s, head speed as it first touched the nail
                 "impact_qvel_fraction": impact_qvel.astype(np.float32),  # |qd_i| / limit_i at that instant
                 "torque": tau.mean(axis=1).astype(np.float32),
                 "qvel": qvel[:, -1, :7].astype(np.float32),
+                "qpos": be.qpos[:, :7].astype(np.float32),  # rad, at the step's end
                 "peak_qvel": peak_qvel.astype(np.float32),
                 "head_pos": head.astype(np.float32),
                 "nail_depth": last[:, self._s_depth.start].astype(np.float32),
