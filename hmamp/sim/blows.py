@@ -10,9 +10,10 @@ The contact is split in two, here and nowhere else:
 
 * the **impact phase**: the first force pulse. It exists only if the head closes on the nail
   faster than ``REST_SPEED`` over the substep before the contact (a head that touches at rest and
-  then pushes has no impact), and it ends at the first separation or once the force falls under
-  ``PULSE_END`` of the pulse's peak so far (the half-maximum convention of a pulse's width), or
-  with the window. For a free head this impulse is the momentum the blow took from it, m*dv.
+  then pushes has no impact), and it ends with the first substep whose force has fallen under
+  ``PULSE_END`` of the pulse's peak so far (the half-maximum convention of a pulse's width; that
+  substep is the pulse's last), at the first separation, or with the window. For a free head this
+  impulse is the momentum the blow took from it, m*dv (``benchmarks/drop_test.py``).
 * the **pressing phase**: the rest of the contact (the arm's servo pushing on a stopped head).
 """
 
@@ -90,9 +91,9 @@ class Blows:
             self.left = np.where(in_window & ~contact[:, j], 0, self.left)  # separated: the blow is over
             on = in_window & contact[:, j]
             self.pulse_peak = np.where(on & (self.phase == IMPACT), np.maximum(self.pulse_peak, fmag[:, j]), self.pulse_peak)
-            pulse_over = (self.phase == IMPACT) & (fmag[:, j] < PULSE_END * self.pulse_peak)
-            self.phase = np.where(pulse_over, PRESSING, self.phase)
             hit = on & (self.phase == IMPACT)
+            # the substep whose force fell under PULSE_END of the peak is the pulse's last
+            self.phase = np.where(hit & (fmag[:, j] < PULSE_END * self.pulse_peak), PRESSING, self.phase)
             impulse += force[:, j] * (on * dt)[:, None]
             impact += force[:, j] * (hit * dt)[:, None]
             contact_time += on * dt
