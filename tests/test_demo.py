@@ -25,9 +25,12 @@ def test_demo_writes_the_report(tmp_path, capsys):
         assert method in table
         doc = json.loads((out / f"eval_{method}.json").read_text())
         assert doc["trials"] == 2
-    for name in ("index.md", "index.html", "training_rewards.png", "discriminator.png", "head_paths.png", "nail_force.png"):
+    for name in ("index.md", "index.html", "training_rewards.png", "discriminator.png", "head_paths.png", "nail_force.png", "blow.png"):
         assert (out / name).is_file(), name
-    assert "Table I" in (out / "index.md").read_text()
+    page = (out / "index.md").read_text()
+    assert "Table I" in page and "knock impulse: the impact" in page and "peak nail force" in page
+    for row in ("impact impulse", "peak nail force"):
+        assert row in table
 
 
 def test_demo_refuses_a_report_folder_that_is_not_one(tmp_path, capsys):

@@ -47,7 +47,17 @@ def test_evaluate_dppcp_prints_the_table_and_writes_json_and_csv(dppcp_eval, cap
     doc = json.loads(js.read_text())
     assert doc["method"] == "dppcp" and doc["trials"] == 6 and len(doc["per_trial"]) == 6
     assert doc["summary"]["success"]["mean"] >= 5 / 6
-    assert doc["summary"]["knock_impulse"]["mean"] > 0
+    summary = doc["summary"]
+    assert summary["impact_impulse"]["mean"] > 0 and summary["peak_force"]["mean"] > 100  # N
+    for key in ("impact_impulse", "pressing_impulse"):  # the contact is the two phases
+        assert summary[key]["mean"] <= summary["contact_impulse"]["mean"] + 1e-9
+    assert summary["arm_energy_positive"]["mean"] <= summary["arm_energy"]["mean"]
+    # the signed work is where the energy went: potential + kinetic + what friction took
+    for t in doc["per_trial"]:
+        assert t["potential_change"] < 0 and t["kinetic_at_contact"] > 0  # the arm falls onto the nail
+    assert "NaN" not in js.read_text()  # null, not a bare NaN
+    trace = doc["traces"][0]
+    assert len(trace["blow_t"]) == len(trace["blow_force"]) > 10 and trace["impact_duration"] > 0
     assert 0 < doc["summary"]["frechet"]["mean"] < 2.0
     assert len(doc["traces"][0]["head_path"]) >= 2
     rows = list(csv.DictReader(cs.open()))
@@ -57,7 +67,8 @@ def test_evaluate_dppcp_prints_the_table_and_writes_json_and_csv(dppcp_eval, cap
 def test_evaluate_prints_every_metric(tmp_path, capsys):
     assert main(["evaluate", "--method", "dppcp", "--trials", "2", "--envs", "2"]) == 0
     out = capsys.readouterr().out
-    for label in ("knock impulse", "energy efficiency", "vertical force ratio", "Frechet", "success rate", "backswing"):
+    for label in ("impact impulse", "pressing impulse", "peak nail force", "positive work", "efficiency I_impact/E_positive",
+                  "vertical force ratio", "Frechet", "success rate", "backswing"):
         assert label in out
 
 

@@ -36,7 +36,7 @@ def test_constant_force_for_known_time_gives_f_times_t():
     peak = np.linalg.norm(impulse, axis=1) / dt
     span = metrics.contact_span(peak)
     assert span == (4, 7)
-    assert metrics.knock_impulse(impulse, span) == pytest.approx(200.0 * 0.06)
+    assert metrics.span_impulse(impulse, span) == pytest.approx(200.0 * 0.06)
     assert metrics.vertical_force_ratio(impulse, span) == pytest.approx(1.0)
 
 
@@ -46,13 +46,13 @@ def test_vertical_ratio_of_tilted_constant_force_is_cosine():
     impulse = np.tile(f * 0.02, (4, 1))
     span = metrics.contact_span(np.full(4, 100.0))
     assert metrics.vertical_force_ratio(impulse, span) == pytest.approx(np.cos(tilt))
-    assert metrics.knock_impulse(impulse, span) == pytest.approx(100.0 * 0.08)
+    assert metrics.span_impulse(impulse, span) == pytest.approx(100.0 * 0.08)
 
 
 def test_no_contact_gives_zero_impulse_and_nan_ratio():
     span = metrics.contact_span(np.zeros(5))
     assert span is None
-    assert metrics.knock_impulse(np.zeros((5, 3)), span) == 0.0
+    assert metrics.span_impulse(np.zeros((5, 3)), span) == 0.0
     assert np.isnan(metrics.vertical_force_ratio(np.zeros((5, 3)), span))
 
 
@@ -121,19 +121,33 @@ def test_trial_metrics_backswing_path_frame_and_time():
     impulse[19] = [0, 0, -3.0]
     signals = {
         "impulse": impulse,
+        "blow_impulse": impulse,
+        "impact_impulse": impulse * 0.4,
+        "pressing_impulse": impulse * 0.6,
+        "impact_time": np.where(np.arange(t) == 19, 0.004, 0.0),
+        "contact_time": np.where(np.arange(t) == 19, 0.02, 0.0),
         "peak_force": np.linalg.norm(impulse, axis=1) / dt,
+        "impact_speed": np.where(np.arange(t) == 19, 2.0, 0.0),
         "energy": np.full(t, 0.5),
+        "energy_positive": np.full(t, 0.2),
+        "energy_signed": np.full(t, -0.1),
         "torque": np.full((t, 7), 2.0) * np.sign(np.arange(7) - 3),
         "head_pos": head,
-        "nail_depth": np.concatenate([np.zeros(19), [0.004]]),
+        "nail_depth": np.concatenate([np.full(19, 0.001), [0.004]]),
     }
     target = np.array([0.6, 0.2, 0.0])
     rot = np.array([[0, 1, 0], [-1, 0, 0], [0, 0, 1]], float)  # target on +y from the pivot -> +x
     m, path, span = metrics.trial_metrics(signals, True, dt, np.array([0.6, 0.2, 0.3]), rot, target, [np.zeros((2, 3))])
     assert span == (19, 20)
-    assert m.knock_impulse == pytest.approx(3.0)
-    assert m.arm_energy == pytest.approx(10.0)
-    assert m.efficiency == pytest.approx(0.3)
+    assert m.contact_impulse == pytest.approx(3.0)
+    assert m.impact_impulse == pytest.approx(1.2) and m.pressing_impulse == pytest.approx(1.8)
+    assert m.peak_force == pytest.approx(150.0)
+    assert m.impact_duration == pytest.approx(0.004) and m.contact_duration == pytest.approx(0.02)
+    assert m.impact_momentum == pytest.approx(0.45 * 2.0)  # the 0.45 kg head at 2 m/s
+    assert m.depth_per_blow == pytest.approx(0.003)  # 1 mm before the blow, 4 mm after
+    assert m.arm_energy == pytest.approx(10.0) and m.arm_energy_positive == pytest.approx(4.0)
+    assert m.efficiency == pytest.approx(1.2 / 4.0) and m.efficiency_abs == pytest.approx(0.12)
+    assert m.arm_energy_signed == pytest.approx(-2.0) and np.isnan(m.efficiency_signed)  # E <= 0: undefined
     assert m.time_to_knock == pytest.approx(0.4)
     assert m.backswing and m.head_rise == pytest.approx(0.2)
     assert m.nail_depth == pytest.approx(0.004)
@@ -142,3 +156,22 @@ def test_trial_metrics_backswing_path_frame_and_time():
     np.testing.assert_allclose(path[-1], [0, 0, 0], atol=1e-12)
     assert m.frechet == pytest.approx(0.5)  # the highest point of the path, 0.5 m above the nail
     assert m.frechet_floor == pytest.approx(0.3)  # the start, 0.3 m above the human path's first point
+
+
+def test_arm_mechanics_potential_energy_is_mgh_and_joint_1_turns_level():
+    from hmamp.sim import gen3
+    from hmamp.sim.scene import load_model
+
+    mech = metrics.ArmMechanics(load_model())
+    home = gen3.HOME_QPOS.astype(float)
+    turned = home + np.eye(7)[0] * 0.8  # joint 1's axis is vertical: no height changes
+    p0, k0 = mech(home, np.zeros(7))
+    p1, k1 = mech(turned, np.eye(7)[0] * 1.0)
+    assert p1 == pytest.approx(p0, abs=1e-3) and k0 == 0.0 and k1 > 0  # J
+    bent = home + np.eye(7)[1] * 0.3  # joint 2 tips the arm over: its weight falls
+    assert mech(bent, np.zeros(7))[0] < p0 - 1.0  # J
+    # kinetic energy is quadratic in speed
+    assert mech(turned, np.eye(7)[0] * 2.0)[1] == pytest.approx(4 * k1)
+    change = metrics.energy_to_knock(mech, (home, np.zeros(7)), np.stack([bent, home]), np.zeros((2, 7)), (1, 2))
+    assert change[0] == pytest.approx(mech(bent, np.zeros(7))[0] - p0) and change[1] == 0.0
+    assert np.isnan(metrics.energy_to_knock(mech, (home, np.zeros(7)), home[None], np.zeros((1, 7)), None)[0])

@@ -2,6 +2,7 @@
 contact, repeated blows count only after the head lifts clear (``env.max_blows``)."""
 
 import numpy as np
+import pytest
 
 from hmamp.sim.env import BLOW_WINDOW, CONTACT_FORCE, EnvConfig, HammerEnv
 from hmamp.sim.scripted import scripted_strike_actions
@@ -36,6 +37,14 @@ def test_a_blow_pays_once_and_its_impulse_covers_the_whole_contact():
         # the blow holds at least the knock step's contact, and at most the window's worth more
         assert np.linalg.norm(blow[i]) >= np.linalg.norm(step_impulse[knock_step[i], i]) * 0.5
         assert blow[i][2] < -0.3  # N*s, down on the nail
+    # the blow's contact is its impact (the first force pulse) and the pressing after it
+    impact = np.array([info["signals"]["impact_impulse"] for info, _, _ in log]).sum(axis=0)
+    pressing = np.array([info["signals"]["pressing_impulse"] for info, _, _ in log]).sum(axis=0)
+    np.testing.assert_allclose(impact + pressing, blow, atol=1e-5)
+    assert (impact[:, 2] < -0.1).all()  # N*s: the head arrived moving, so there is an impact
+    impact_time = np.array([info["signals"]["impact_time"] for info, _, _ in log]).sum(axis=0)
+    contact_time = np.array([info["signals"]["contact_time"] for info, _, _ in log]).sum(axis=0)
+    assert ((0 < impact_time) & (impact_time <= contact_time) & (contact_time <= BLOW_WINDOW + 1e-9)).all()
     ended = np.array([done for _, done, _ in log])
     last = ended.argmax(axis=0)
     assert ((last - knock_step) <= int(np.ceil(BLOW_WINDOW / env.cfg.control_dt))).all()
@@ -79,6 +88,24 @@ def test_a_blow_whose_contact_ends_with_its_step_is_over_in_the_next():
     second = b.step(np.zeros((1, 10, 3)), np.zeros((1, 10)), head, nail, np.zeros(1, bool))
     assert second["over"][0] and not second["knock"][0]
     np.testing.assert_allclose(first["impulse"][0], [0.0, 0.0, -100.0 * 5 * 0.002])
+    # without the head's path every blow is an impact: a flat 100 N pulse never falls to half
+    np.testing.assert_allclose(first["impact_impulse"][0], first["impulse"][0])
+
+
+def test_the_impact_ends_with_the_substep_its_force_falls_under_half_its_peak():
+    from hmamp.sim.blows import Blows
+
+    b = Blows(1, np.ones(7), knock_force=20.0, clear_height=0.05, timestep=0.002)
+    fz = np.array([0.0, 0.0, 400.0, 800.0, 300.0, 200.0, 150.0, 150.0, 150.0, 150.0])  # N
+    force = np.zeros((1, 10, 3))
+    force[0, :, 2] = -fz
+    head = np.zeros((1, 10, 3))
+    head[0, :, 2] = -0.002 * np.arange(1, 11)  # 1 m/s down
+    out = b.step(force, fz[None], head[:, -1], head[:, -1], np.zeros(1, bool), head)
+    dt = 0.002
+    np.testing.assert_allclose(out["impact_impulse"][0, 2], -(400 + 800 + 300) * dt)
+    np.testing.assert_allclose(out["pressing_impulse"][0, 2], -(200 + 150 * 4) * dt)
+    assert out["impact_time"][0] == pytest.approx(3 * dt) and out["contact_time"][0] == pytest.approx(8 * dt)
 
 
 def test_an_episode_its_blows_end_is_paid_the_rest_of_its_time_at_its_last_distance_term():
