@@ -174,11 +174,11 @@ def fig_blow(evals: Sequence[dict], path: Path, max_trials: int = 5) -> None:
         color = METHOD_COLOR.get(e["method"], None)
         shown = [tr for tr in e["traces"] if tr.get("blow_t")][:max_trials]
         for tr in shown:
-            t = np.asarray(tr["blow_t"]) * 1000.0
+            t = np.asarray(tr["blow_t"]) * 1000.0  # each substep's end, ms
             ax.plot(t, tr["blow_force"], color=color, lw=1, alpha=0.8, drawstyle="steps-pre")
             impact = tr.get("impact_duration") or 0.0
             if impact > 0:
-                ax.axvspan(-np.min(np.diff(t)) if len(t) > 1 else 0.0, impact * 1000.0, color=color, alpha=0.08)
+                ax.axvspan(0.0, impact * 1000.0, color=color, alpha=0.08)  # from the first contact substep's start
         ax.set_title(METHOD_LABEL.get(e["method"], e["method"]))
         ax.set_xlabel("time from first contact, ms")
         ax.set_xlim(-5, 25)
