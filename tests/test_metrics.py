@@ -144,6 +144,7 @@ def test_trial_metrics_backswing_path_frame_and_time():
     assert m.peak_force == pytest.approx(150.0)
     assert m.impact_duration == pytest.approx(0.004) and m.contact_duration == pytest.approx(0.02)
     assert m.impact_momentum == pytest.approx(0.45 * 2.0)  # the 0.45 kg head at 2 m/s
+    assert m.struck_mass == pytest.approx(1.2 / 2.0)  # kg
     assert m.depth_per_blow == pytest.approx(0.003)  # 1 mm before the blow, 4 mm after
     assert m.arm_energy == pytest.approx(10.0) and m.arm_energy_positive == pytest.approx(4.0)
     assert m.efficiency == pytest.approx(1.2 / 4.0) and m.efficiency_abs == pytest.approx(0.12)

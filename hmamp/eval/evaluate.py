@@ -41,6 +41,7 @@ METRIC_ROWS = (
     ("impact_duration", "impact duration", "ms", 1000.0),
     ("contact_duration", "contact duration", "ms", 1000.0),
     ("impact_momentum", "head momentum at contact", "N*s", 1.0),
+    ("struck_mass", "struck mass I_impact / v", "kg", 1.0),
     ("depth_per_blow", "nail depth per blow", "mm", 1000.0),
     ("arm_energy_positive", "positive work to knock", "J", 1.0),
     ("arm_energy", "absolute work to knock", "J", 1.0),

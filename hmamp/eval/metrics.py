@@ -206,6 +206,7 @@ class TrialMetrics:
     impact_duration: float  # s, the impact phase
     contact_duration: float  # s, the blow's contact (<= BLOW_WINDOW)
     impact_momentum: float  # N*s, the hammer head's own momentum (HEAD_MASS * speed) just before contact
+    struck_mass: float  # kg, impact_impulse / impact_speed: the mass the blow brings (the head alone: ~HEAD_MASS)
     depth_per_blow: float  # m, the nail driven by the blow
     arm_energy_positive: float  # J, start to knock, sum max(tau omega, 0) dt: what motors draw
     arm_energy: float  # J, start to knock, sum |tau omega| dt
@@ -267,6 +268,7 @@ def trial_metrics(
     positive = arm_energy(signals["energy_positive"], span) if "energy_positive" in signals else float("nan")
     signed = arm_energy(signals["energy_signed"], span) if "energy_signed" in signals else float("nan")
     at_contact = span[0] if span is not None else None
+    speed = _at(signals, "impact_speed", at_contact)
     path = head_path_to_knock(head_start, signals["head_pos"], span, rotation, target)
     stop = len(signals["head_pos"]) if span is None else span[0] + 1
     rise = float(np.max(np.asarray(signals["head_pos"])[:stop, 2]) - float(head_start[2])) if stop else 0.0
@@ -280,6 +282,7 @@ def trial_metrics(
         impact_duration=_blow_time(signals, "impact_time", blow_span),
         contact_duration=_blow_time(signals, "contact_time", blow_span),
         impact_momentum=HEAD_MASS * _at(signals, "impact_speed", at_contact),
+        struck_mass=impact / speed if speed > 0 else float("nan"),
         depth_per_blow=depth_driven(depth, blow_span),
         arm_energy_positive=positive,
         arm_energy=energy,
@@ -290,7 +293,7 @@ def trial_metrics(
         efficiency_abs=efficiency(impact, energy),
         # the paper's eta is undefined where the arm got back more than it spent (E <= 0)
         efficiency_signed=impact / signed if np.isfinite(signed) and signed > 0 else float("nan"),
-        impact_speed=_at(signals, "impact_speed", at_contact),
+        impact_speed=speed,
         impact_joint_speed=_at(signals, "impact_qvel_fraction", at_contact),
         vertical_ratio=vertical_force_ratio(blow, blow_span),
         frechet=mean_frechet(path, human_paths) if span is not None else float("nan"),
