@@ -82,7 +82,7 @@ class Blows:
         open_ = knock | (self.left > 0)  # a blow's window is open in this step
         impulse, impact = np.zeros((n, 3)), np.zeros((n, 3))
         impact_time, contact_time = np.zeros(n), np.zeros(n)
-        for j in range(nsub):
+        for j in range(nsub if open_.any() else 0):  # (most steps have no blow: skip the loop)
             opens = start == j
             self.left = np.where(opens, self.window, self.left)
             self.phase = np.where(opens, np.where(closing, IMPACT, PRESSING), self.phase)
