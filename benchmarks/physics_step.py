@@ -7,8 +7,9 @@
    changed one at a time (cone, solver, Euler integration, robot link-link contacts off): what a
    cut would buy.
 2. The shipped HMAMP policy and DPPCP on ``--trials`` nails at each ``--timesteps`` (substeps per
-   control step = 0.02 s / timestep): knock rate, blow impulse, head speed at contact and nail
-   depth, with their 95 % intervals: whether a longer substep keeps the blow.
+   control step = 0.02 s / timestep): knock rate, peak force, impact and contact impulse, head
+   speed at contact and nail depth, with their 95 % intervals: whether a longer substep keeps
+   the blow.
 
 The timers are wall-clock: run it on an otherwise idle machine.
 """
@@ -68,6 +69,13 @@ def variants() -> dict[str, mujoco.MjModel]:
     return out
 
 
+BLOW_METRICS = ("success", "peak_force", "impact_impulse", "contact_impulse", "impact_speed", "nail_depth")
+
+
+def fmt(v) -> str:
+    return "-" if v is None or not np.isfinite(v) else f"{v:.3g}"
+
+
 def blow(method: str, timestep: float, trials: int, seed: int) -> dict[str, dict[str, float]]:
     env_cfg = dataclasses.replace(ev.eval_env_config(min(trials, 50), clean=False), timestep=timestep)
     controller, _, env_cfg = ev.setup_controller(method, env_cfg)
@@ -96,8 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     for method in ("hmamp", "dppcp"):
         for dt in args.timesteps:
             s = blow(method, dt, args.trials, args.seed)
-            row = "  ".join(f"{k} {s[k]['mean']:.3g} +- {s[k]['ci95']:.2g}" for k in ("success", "knock_impulse", "impact_speed", "nail_depth")
-                            if k in s)
+            row = "  ".join(f"{k} {fmt(s[k]['mean'])} +- {fmt(s[k]['ci95'])}" for k in BLOW_METRICS)
             print(f"  {method:6s} dt {dt * 1e3:.0f} ms ({round(0.02 / dt)} substeps): {row}", flush=True)
     return 0
 

@@ -29,13 +29,13 @@ FIELDS = {
             "max_std", "noise_correlation", "num_learning_epochs", "num_mini_batches", "clip_param", "gamma", "lam",
             "value_loss_coef", "entropy_coef", "learning_rate", "critic_learning_rate", "max_grad_norm",
             "use_clipped_value_loss", "schedule", "desired_kl", "style_share"],
-    "motion": ["clips", "history", "features", "time_scale", "upswing_height"],
+    "motion": ["clips", "history", "features", "time_scale", "upswing_height", "speed_cap"],
     "amp": ["hidden_dims", "activation", "normalize_inputs", "learning_rate", "weight_decay_trunk",
             "weight_decay_head", "grad_penalty", "num_updates", "batch_size", "replay_size", "gamma_d",
             "pad_reference", "max_margin"],
     "bc": ["steps", "episodes", "learning_rate", "gain", "fade_steps", "noise", "critic_iterations", "anchor_steps",
            "anchor_learning_rate"],
-    "look": ["every", "trials", "seed"],
+    "look": ["every", "trials", "seed", "warn_after_steps"],
 }
 
 
