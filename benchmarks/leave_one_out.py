@@ -55,6 +55,11 @@ def baseline(args, clips: list[Path], out: Path) -> dict[str, float]:
     """RL-noAMP trained once for the budget, with the threads of one of the seeds' runs; its
     head-path Frechet to each clip on the benchmark's nails."""
     path = out / "rl_noamp.json"
+    if args.baseline_frechet:
+        given = dict(kv.split("=", 1) for kv in args.baseline_frechet)
+        if set(given) != {c.name for c in clips}:
+            raise SystemExit(f"--baseline-frechet needs one CLIP=M for each of {', '.join(c.name for c in clips)}")
+        write_json(path, {k: float(v) for k, v in given.items()})
     if path.exists():
         return json.loads(path.read_text())
     cfg = config_io.override(rl_noamp(preset(args.preset)), [*args.set, *ONE_CORE])
@@ -120,6 +125,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--human-from", type=float, default=ARM_START_HEIGHT)
     p.add_argument("--controls", type=int, default=3, help="the first N seeds again with style weight 0")
     p.add_argument("--parallel", type=int, default=2, help="runs side by side")
+    p.add_argument("--baseline-frechet", nargs="+", metavar="CLIP=M",
+                   help="RL-noAMP's Frechet (m) to each clip, measured before on the same nails: skips its training")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config overrides (every run)")
     p.add_argument("--out", default="runs/leave_one_out")
     args = p.parse_args(argv)
