@@ -116,6 +116,8 @@ class Style:
     extra_markers: bool = False  # look-alike markers between wrist-elbow and handle-mid (not tracked)
     blur: int = 1  # sub-frames averaged per frame (1 = no motion blur)
     exposure: float = 0.6  # frame intervals the shutter stays open (with blur > 1)
+    tool_points: bool = True  # draw a marker on each tool point (False: a plain tool, marked otherwise)
+    supersample: int = SUPERSAMPLE  # drawn this many times larger, then shrunk (anti-aliasing)
 
     def __post_init__(self) -> None:
         if self.markers not in ("bullseye", "checker"):
@@ -148,36 +150,37 @@ class SyntheticVideo:
         return float(np.linalg.norm(np.diff(self.keypoints[:, roles], axis=0), axis=-1).max())
 
 
-def _pt(p: np.ndarray) -> tuple[int, int]:
+def _pt(p: np.ndarray, ss: int = SUPERSAMPLE) -> tuple[int, int]:
     """Output px -> 4x-image drawing coordinates (4 fractional bits, shift=4). Pixel centres line
     up: output pixel j averages 4x pixels 4j..4j+3, whose centre is 4j + 1.5."""
-    q = np.round((np.asarray(p) * SUPERSAMPLE + (SUPERSAMPLE - 1) / 2) * 16).astype(int)
+    q = np.round((np.asarray(p) * ss + (ss - 1) / 2) * 16).astype(int)
     return int(q[0]), int(q[1])
 
 
-def _draw_marker(img: np.ndarray, p: np.ndarray) -> None:
+def _draw_marker(img: np.ndarray, p: np.ndarray, ss: int = SUPERSAMPLE) -> None:
     """A bullseye on a white halo: a window of 2 * MARKER_RADIUS + 1 px sees only the marker."""
     for frac, colour in ((1.4, 250), (1.0, 15), (0.7, 250), (0.4, 15)):
-        r = int(round(MARKER_RADIUS * frac * SUPERSAMPLE * 16))
-        cv2.circle(img, _pt(p), r, (colour,) * 3, -1, cv2.LINE_AA, 4)
+        r = int(round(MARKER_RADIUS * frac * ss * 16))
+        cv2.circle(img, _pt(p, ss), r, (colour,) * 3, -1, cv2.LINE_AA, 4)
 
 
-def _draw_checker(img: np.ndarray, p: np.ndarray, direction: np.ndarray) -> None:
+def _draw_checker(img: np.ndarray, p: np.ndarray, direction: np.ndarray, ss: int = SUPERSAMPLE) -> None:
     """A 2x2 black-and-white checker (side 2 * MARKER_RADIUS) on a white square, turned to ``direction``."""
     u = direction / max(np.linalg.norm(direction), 1e-9)
     v = np.array([-u[1], u[0]])
 
     def quad(a: float, b: float, c: float, d: float) -> np.ndarray:
         corners = [p + MARKER_RADIUS * (x * u + y * v) for x, y in ((a, c), (b, c), (b, d), (a, d))]
-        return np.array([_pt(q) for q in corners], np.int32)
+        return np.array([_pt(q, ss) for q in corners], np.int32)
 
     cv2.fillConvexPoly(img, quad(-1.3, 1.3, -1.3, 1.3), (245, 245, 245), cv2.LINE_AA, 4)
     cv2.fillConvexPoly(img, quad(0, 1, 0, 1), (15, 15, 15), cv2.LINE_AA, 4)
     cv2.fillConvexPoly(img, quad(-1, 0, -1, 0), (15, 15, 15), cv2.LINE_AA, 4)
 
 
-def _line(img: np.ndarray, a: np.ndarray, b: np.ndarray, colour: tuple[int, int, int], width: float) -> None:
-    cv2.line(img, _pt(a), _pt(b), colour, max(1, int(width * SUPERSAMPLE)), cv2.LINE_AA, 4)
+def _line(img: np.ndarray, a: np.ndarray, b: np.ndarray, colour: tuple[int, int, int], width: float,
+          ss: int = SUPERSAMPLE) -> None:
+    cv2.line(img, _pt(a, ss), _pt(b, ss), colour, max(1, int(width * ss)), cv2.LINE_AA, 4)
 
 
 def _markers(kp: np.ndarray, extra: bool) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -194,29 +197,32 @@ def render_frame(kp: np.ndarray, size: tuple[int, int], occluder: tuple[np.ndarr
                  style: Style = Style(), big: bool = False) -> np.ndarray:
     """One BGR uint8 frame of the arm at keypoints ``kp (8, 2)`` px (``big``: the 4x image)."""
     w, h = size
-    big_img = np.empty((h * SUPERSAMPLE, w * SUPERSAMPLE, 3), np.uint8)
+    ss = style.supersample
+    big_img = np.empty((h * ss, w * ss, 3), np.uint8)
     big_img[:] = (196, 202, 205)  # plain wall: no texture for the tracker to latch onto
     hip, sh, el, wr, gr, ha, mid, fn = kp
     s = h / 240.0
     neck = sh + np.array([0.0, -14.0 * s])
-    cv2.circle(big_img, _pt(neck + np.array([0.0, -20.0 * s])), int(16 * s * SUPERSAMPLE * 16), (150, 170, 200), -1, cv2.LINE_AA, 4)
-    _line(big_img, sh, hip, (90, 110, 150), 26 * s)  # torso
-    _line(big_img, el, sh, (130, 150, 190), 11 * s)
-    _line(big_img, wr, el, (130, 150, 190), 10 * s)
-    _line(big_img, gr, mid, (40, 70, 110), 4 * s)  # handle
+    cv2.circle(big_img, _pt(neck + np.array([0.0, -20.0 * s]), ss), int(16 * s * ss * 16), (150, 170, 200), -1, cv2.LINE_AA, 4)
+    _line(big_img, sh, hip, (90, 110, 150), 26 * s, ss)  # torso
+    _line(big_img, el, sh, (130, 150, 190), 11 * s, ss)
+    _line(big_img, wr, el, (130, 150, 190), 10 * s, ss)
+    _line(big_img, gr, mid, (40, 70, 110), 4 * s, ss)  # handle
     head_dir = (fn - mid) / max(np.linalg.norm(fn - mid), 1e-9)
-    _line(big_img, mid - head_dir * 8 * s, fn, (90, 90, 90), 8 * s)  # head
-    for p, d in _markers(kp, style.extra_markers):
+    _line(big_img, mid - head_dir * 8 * s, fn, (90, 90, 90), 8 * s, ss)  # head
+    for k, (p, d) in enumerate(_markers(kp, style.extra_markers)):
+        if not style.tool_points and 4 <= k < 8:
+            continue
         if style.markers == "checker":
-            _draw_checker(big_img, p, d)
+            _draw_checker(big_img, p, d, ss)
         else:
-            _draw_marker(big_img, p)
+            _draw_marker(big_img, p, ss)
     if style.lines:
         for a, b in zip(kp[:-1], kp[1:]):
-            _line(big_img, a, b, (30, 30, 30), 1.0)
+            _line(big_img, a, b, (30, 30, 30), 1.0, ss)
     if occluder is not None:
         lo, hi = occluder
-        cv2.rectangle(big_img, _pt(lo), _pt(hi), (120, 125, 130), -1, cv2.LINE_AA, 4)
+        cv2.rectangle(big_img, _pt(lo, ss), _pt(hi, ss), (120, 125, 130), -1, cv2.LINE_AA, 4)
     return big_img if big else cv2.resize(big_img, (w, h), interpolation=cv2.INTER_AREA)
 
 
@@ -249,7 +255,7 @@ def render_video(path: str | Path, *, size: tuple[int, int] = (320, 240), num_fr
             if k == 1:
                 send(render_frame(kp[t], size, panel, style))
                 continue
-            acc = np.zeros((h * SUPERSAMPLE, w * SUPERSAMPLE, 3), np.float32)
+            acc = np.zeros((h * style.supersample, w * style.supersample, 3), np.float32)
             for j in range(k):
                 acc += render_frame(sub[t, j], size, panel, style, big=True)
             send(cv2.resize(acc / k, (w, h), interpolation=cv2.INTER_AREA).round().astype(np.uint8))
