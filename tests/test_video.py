@@ -45,6 +45,14 @@ def videos(tmp_path_factory):
     }
 
 
+def truth_in_clip(video, report: dict, facing: str = "right") -> np.ndarray:
+    """The ground-truth keypoints (px) at the clip's frames: the clip starts at the crop and is
+    resampled from the video's rate to the clip's (real time)."""
+    n = report["clip_frames"]
+    times = report["crop"][0] + np.arange(n) * report["fps"] / report["clip_fps"]
+    return keypoint_paths(video.num_frames, video.size, facing, times=times)
+
+
 def track(video, params=None):
     frames = list(iter_frames(video.path))
     assert len(frames) == video.num_frames
@@ -83,8 +91,7 @@ def test_hard_video_clip_keeps_the_tool_angle(videos, tmp_path, capsys):
     r = json.loads(rep.read_text())
     assert r["rigid_predicted"] and r["rigid_failed_frames"] == {}
     assert "refused by the rigid check" in printed
-    a, b = r["crop"]
-    gt = v.keypoints[a:b]
+    gt = truth_in_clip(v, r)
     f_gt = amp_features(direct_mapping(gt).apply(gt)[:, FEATURE_ROLE_INDEX])
     f = amp_features(load_clip(out).feature_keypoints())
     assert np.degrees(np.abs(f[:, 10] - f_gt[:, 10])).max() < 3.0  # wrist angle: tool axis vs forearm
@@ -190,7 +197,7 @@ def test_retargeted_features_match_ground_truth(videos, which):
     res = extract(v.path, v.keypoints[0, 4:], PointsPoseDetector(v.keypoints[0, :4]), progress=False)
     a, b = res.report["crop"]
     assert 0 < a and b < v.num_frames  # the still lead-in and tail are cut
-    gt = v.keypoints[a:b]
+    gt = truth_in_clip(v, res.report, "left" if which == "left" else "right")
     f_gt = amp_features(direct_mapping(gt).apply(gt)[:, FEATURE_ROLE_INDEX])
     f = amp_features(res.clip.feature_keypoints())
     for sl in (slice(0, 3), slice(3, 6), slice(6, 9), slice(11, 14)):  # unit directions
@@ -255,7 +262,7 @@ def test_cli_errors(videos, tmp_path, capsys):
     g = videos["long_gap"]
     line = run_error(["motion", "extract", str(g.path), "--tool-points", fmt(g.keypoints[0, 4:]),
                       "--body-points", fmt(g.keypoints[0, :4]), "--out", str(tmp_path / "g.json")], capsys)
-    assert "'mid' lost for more than 5 frames in frames 14-25" in line
+    assert line.startswith("hmamp: error: the tool was lost in frames 14-25 (")
     assert not (tmp_path / "g.json").exists() and not (tmp_path / "c.json").exists()
 
 

@@ -6,8 +6,20 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from hmamp.fileio import write_json
 from hmamp.motion.clip import FUNCTION, ROLES, Clip, clip_paths, load_clip, save_clip
+
+HUMAN_PEAK_SPEED = (1.0, 12.0)  # m/s, what a hammer head swung by a person reaches (typically 3-7)
+
+
+def peak_speed(clip: Clip) -> float:
+    """The tool head's (function point's) fastest speed in the clip, m/s (central differences)."""
+    kp = clip.keypoints[:, FUNCTION]
+    if len(kp) < 2:
+        return 0.0
+    return float(np.linalg.norm(np.gradient(kp, axis=0), axis=-1).max() * clip.fps)
 
 
 def clip_summary(clip: Clip, path: Path) -> dict[str, Any]:
@@ -23,6 +35,7 @@ def clip_summary(clip: Clip, path: Path) -> dict[str, Any]:
         "weight": clip.weight,
         "strike_frame": k,
         "head_rise_m": float(kp[:, FUNCTION, 2].max() - kp[k, FUNCTION, 2]),
+        "peak_head_speed_m_s": peak_speed(clip),
         "ranges_m": {
             role: {"x": [float(kp[:, i, 0].min()), float(kp[:, i, 0].max())],
                    "z": [float(kp[:, i, 2].min()), float(kp[:, i, 2].max())]}
@@ -39,6 +52,11 @@ def _inspect(args: argparse.Namespace) -> int:
         print(f"{s['name']}  ({s['file']})")
         print(f"  frames {s['frames']}  duration {s['duration_s']:.3f} s  fps {s['fps']:.1f}  "
               f"weight {s['weight']:g}  strike frame {s['strike_frame']}  head rise {s['head_rise_m']:.3f} m")
+        lo, hi = HUMAN_PEAK_SPEED
+        v = s["peak_head_speed_m_s"]
+        note = "" if lo <= v <= hi else (f"  <- a person swings a hammer at {lo:g}-{hi:g} m/s: was the frame rate "
+                                         "right? (slow motion: give extract --fps the capture rate)")
+        print(f"  peak head speed {v:.2f} m/s{note}")
         for role, r in s["ranges_m"].items():
             print(f"  {role:<9} x [{r['x'][0]:+.3f}, {r['x'][1]:+.3f}]  z [{r['z'][0]:+.3f}, {r['z'][1]:+.3f}]")
     if args.json:

@@ -23,6 +23,7 @@ import numpy as np
 
 from hmamp.errors import UserError
 from hmamp.fileio import atomic_path
+from hmamp.motion.markers import MarkerTool
 from hmamp.motion.tracking import PointTracker
 from hmamp.motion.video import MARKED_BODY_ROLES, TOOL_ROLES, VideoInfo, draw_overlay, iter_frames, open_video
 
@@ -41,28 +42,43 @@ def fmt_points(points: np.ndarray) -> str:
     return ";".join(f"{round(float(x), 1):g},{round(float(y), 1):g}" for x, y in points)
 
 
-def extract_command(video: str, pose: str, points: np.ndarray) -> str:
+def extract_command(video: str, pose: str, points: np.ndarray, tool_markers: str | None = None) -> str:
     """The ``hmamp motion extract`` command line for ``points`` (clicked in :func:`point_names` order)."""
     n_body = len(MARKED_BODY_ROLES) if pose == "points" else 0
     parts = ["hmamp", "motion", "extract", video, "--tool-points", fmt_points(points[n_body:]), "--pose", pose]
     if pose == "points":
         parts += ["--body-points", fmt_points(points[:n_body])]
+    if tool_markers:
+        parts += ["--tool-markers", tool_markers]
     return shlex.join(parts)
 
 
-def preview(info: VideoInfo, pose: str, points: np.ndarray, count: int = PREVIEW_FRAMES) -> list[dict]:
+def preview(info: VideoInfo, pose: str, points: np.ndarray, count: int = PREVIEW_FRAMES,
+            tool_markers: str | None = None) -> list[dict]:
     """Track ``points`` as ``extract`` would and draw them on ``count`` later frames (PNG, base64)."""
     n_body = len(MARKED_BODY_ROLES) if pose == "points" else 0
     names = point_names(pose)
-    groups = [list(range(n_body, n_body + len(TOOL_ROLES)))]
     frames = iter_frames(info.path)
     first = next(frames)
-    tracker = PointTracker(first, points, names, groups=groups, where="clicked points")
+    if tool_markers:  # the tool from the markers, the body points (if any) tracked
+        marks = MarkerTool(first, tool_markers, where="--tool-markers")
+        body = PointTracker(first, points[:n_body], names[:n_body], where="clicked points") if n_body else None
+
+        def step(frame: np.ndarray) -> np.ndarray:
+            fit = marks.update(frame).fit
+            tool = fit.apply(points[n_body:]) if fit is not None else np.full((len(TOOL_ROLES), 2), np.nan)
+            return np.concatenate([body.update(frame)[0], tool]) if body else tool
+    else:
+        groups = [list(range(n_body, n_body + len(TOOL_ROLES)))]
+        tracker = PointTracker(first, points, names, groups=groups, where="clicked points")
+
+        def step(frame: np.ndarray) -> np.ndarray:
+            return tracker.update(frame)[0]
     last = max(info.frame_count - 1, 1)
     show = sorted({int(round(last * (k + 1) / count)) for k in range(count)})
     out = []
     for t, frame in enumerate(frames, start=1):
-        pts, _ = tracker.update(frame)
+        pts = step(frame)
         if t in show:
             kp = np.full((8, 2), np.nan)
             kp[4 - n_body:] = pts  # body points (if any) then the tool, in clip.ROLES order
@@ -81,13 +97,20 @@ class PickServer(ThreadingHTTPServer):
 
     daemon_threads = True
 
-    def __init__(self, video: str, pose: str, save: Path, port: int = 0) -> None:
+    def __init__(self, video: str, pose: str, save: Path, port: int = 0, tool_markers: str | None = None) -> None:
         self.info = open_video(video)
         self.video_arg = video
         self.pose = pose
         self.save = save
+        self.tool_markers = tool_markers
         self.names = point_names(pose)
-        ok, png = cv2.imencode(".png", next(iter_frames(self.info.path)))
+        first = next(iter_frames(self.info.path))
+        if tool_markers:  # show the markers found (an error here if none is)
+            marks = MarkerTool(first, tool_markers, where="--tool-markers")
+            ids = sorted(marks.ref)
+            first = cv2.aruco.drawDetectedMarkers(first.copy(), [marks.ref[i][None].astype(np.float32) for i in ids],
+                                                  np.array(ids, np.int32).reshape(-1, 1), (0, 200, 255))
+        ok, png = cv2.imencode(".png", first)
         self.first_png = png.tobytes()
         self.command: str | None = None
         super().__init__((HOST, port), Handler)
@@ -107,7 +130,7 @@ class PickServer(ThreadingHTTPServer):
         return pts
 
     def finish(self, pts: np.ndarray) -> str:
-        self.command = extract_command(self.video_arg, self.pose, pts)
+        self.command = extract_command(self.video_arg, self.pose, pts, self.tool_markers)
         with atomic_path(self.save) as tmp:
             tmp.write_text(self.command + "\n")
         threading.Thread(target=self.shutdown, daemon=True).start()
@@ -150,7 +173,7 @@ class Handler(BaseHTTPRequestHandler):
             body = json.loads(self.rfile.read(int(self.headers.get("Content-Length", 0))) or b"{}")
             pts = s.parse(body)
             if self.path == "/api/preview":
-                self._json({"frames": preview(s.info, s.pose, pts)})
+                self._json({"frames": preview(s.info, s.pose, pts, tool_markers=s.tool_markers)})
             elif self.path == "/api/done":
                 self._json({"command": s.finish(pts), "saved": str(s.save)})
             else:
@@ -161,9 +184,10 @@ class Handler(BaseHTTPRequestHandler):
             self._json({"error": f"bad request: {e}"}, 400)
 
 
-def serve(video: str, pose: str, save: Path, port: int = 0, on_ready: Callable[[str], None] = print) -> str:
+def serve(video: str, pose: str, save: Path, port: int = 0, on_ready: Callable[[str], None] = print,
+          tool_markers: str | None = None) -> str:
     """Serve until the page says done (returns the command) or Ctrl-C (KeyboardInterrupt)."""
-    server = PickServer(video, pose, save, port)
+    server = PickServer(video, pose, save, port, tool_markers)
     try:
         on_ready(server.url)
         server.serve_forever(poll_interval=0.1)

@@ -1,4 +1,5 @@
-"""From image keypoints (px) to a reference clip (m, robot frame): smoothing, cropping, direct mapping.
+"""From image keypoints (px) to a reference clip (m, robot frame): smoothing, cropping, resampling to
+the clip rate in real time, direct mapping.
 
 Direct mapping (SPEC section 1): one similarity transform for all 8 keypoints of a clip.
 
@@ -18,7 +19,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from hmamp.errors import UserError
 from hmamp.motion.clip import ELBOW, FUNCTION, HIP, MIN_FRAMES, SHOULDER, Clip
@@ -29,6 +29,8 @@ GEN3_PIVOT_HEIGHT = 0.15643 + 0.12838  # m, joint 2 above the robot base
 
 def smooth(points: np.ndarray, window: int = 7, order: int = 3) -> np.ndarray:
     """Savitzky–Golay smoothing along time (axis 0); ``window`` frames, shrunk to fit short clips."""
+    from scipy.signal import savgol_filter
+
     x = np.asarray(points, dtype=np.float64)
     w = min(window, x.shape[0] if x.shape[0] % 2 else x.shape[0] - 1)
     if w <= order:
@@ -86,19 +88,47 @@ def direct_mapping(keypoints_px: np.ndarray, upper_arm_m: float = GEN3_UPPER_ARM
                          np.array([0.0, 0.0, pivot_height_m]))
 
 
-def retarget(keypoints_px: np.ndarray, fps: float, name: str, image_size: tuple[int, int] = (0, 0),
-             smooth_window: int = 7, crop: bool = True, weight: float = 1.0,
-             where: str = "") -> tuple[Clip, dict]:
-    """Smooth, crop to the action by the tool head's speed, map to the robot frame.
+CLIP_FPS = 60.0  # Hz, the rate clips are written at (the published clips: FrameDuration 0.017 s)
+SMOOTH_S = 7 / 60  # s, the smoothing window (7 frames at 60 fps)
 
-    ``keypoints_px (T, 8, 2)`` in ``clip.ROLES`` order, no gaps. Returns the clip and a summary.
+
+def smoothing_window(fps: float, seconds: float = SMOOTH_S) -> int:
+    """Odd number of frames that spans ``seconds`` at ``fps``."""
+    return 2 * int(round(seconds * fps / 2 - 0.5)) + 1
+
+
+def resample(points: np.ndarray, fps: float, clip_fps: float) -> np.ndarray:
+    """``(T, ...)`` samples at ``fps`` -> the same span of real time at ``clip_fps`` (cubic spline)."""
+    from scipy.interpolate import make_interp_spline
+
+    if abs(fps - clip_fps) < 1e-9 or len(points) < 4:
+        return np.asarray(points, dtype=np.float64)
+    t = np.arange(len(points)) / fps
+    n = int(np.floor(t[-1] * clip_fps + 1e-6)) + 1
+    return make_interp_spline(t, points, k=3, axis=0)(np.arange(n) / clip_fps)
+
+
+def retarget(keypoints_px: np.ndarray, fps: float, name: str, image_size: tuple[int, int] = (0, 0),
+             smooth_s: float = SMOOTH_S, crop: bool | tuple[int, int] = True, weight: float = 1.0,
+             clip_fps: float | None = CLIP_FPS, where: str = "") -> tuple[Clip, dict]:
+    """Smooth, crop, resample to ``clip_fps`` (None: keep ``fps``), map to the robot frame.
+
+    ``keypoints_px (T, 8, 2)`` in ``clip.ROLES`` order, no gaps, ``fps`` the true capture rate.
+    ``crop``: ``[start, stop)`` frames to keep, True (by the tool head's speed) or False (all).
+    Returns the clip (real time: ``FrameDuration`` is ``1 / clip_fps``) and a summary.
     """
-    kp = smooth(keypoints_px, smooth_window)
-    start, stop = action_span(point_speed(kp[:, FUNCTION], fps)) if crop else (0, len(kp))
-    if stop - start < MIN_FRAMES:
-        raise UserError(f"the action is only {stop - start} frames long; a clip needs {MIN_FRAMES}", where)
-    kp = kp[start:stop]
+    kp = smooth(keypoints_px, smoothing_window(fps, smooth_s))
+    if crop is True:
+        start, stop = action_span(point_speed(kp[:, FUNCTION], fps), pad=int(round(0.05 * fps)))
+    elif crop is False:
+        start, stop = 0, len(kp)
+    else:
+        start, stop = crop
+    rate = clip_fps or fps
+    kp = resample(kp[start:stop], fps, rate)
+    if len(kp) < MIN_FRAMES:
+        raise UserError(f"the action is only {len(kp)} frames long at {rate:g} fps; a clip needs {MIN_FRAMES}", where)
     mapping = direct_mapping(kp, where=where)
-    clip = Clip(name=name, frame_duration=1.0 / fps, keypoints=mapping.apply(kp), weight=weight,
+    clip = Clip(name=name, frame_duration=1.0 / rate, keypoints=mapping.apply(kp), weight=weight,
                 image_size=image_size)
-    return clip, {"crop": [start, stop], "mapping": mapping.as_dict()}
+    return clip, {"crop": [start, stop], "mapping": mapping.as_dict(), "clip_fps": rate}

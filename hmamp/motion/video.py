@@ -26,7 +26,9 @@ from hmamp.fileio import atomic_path
 from hmamp.motion.clip import ROLES, Clip
 from hmamp.motion.pose import (BODY_ROLES, MEDIAPIPE_LANDMARKS, MediaPipePoseDetector, PoseFrame,  # noqa: F401
                                resolve_pose_model)
-from hmamp.motion.retarget import retarget
+from hmamp.motion.clip_commands import peak_speed
+from hmamp.motion.retarget import CLIP_FPS, retarget
+from hmamp.motion.swing import find_swing
 from hmamp.motion.tracking import PointTracker, TrackerParams, fill_gaps, frames_text, lost_runs
 from hmamp.progress import bar
 
@@ -157,11 +159,49 @@ class Extraction:
     report: dict = field(default_factory=dict)
 
 
+FRAME_STATUS = ("detected", "filled", "lost")  # the tool in a frame: seen, put back within --max-gap, neither
+
+
+def fill_marker_gaps(fits: list, max_gap: int, centre: complex) -> list:
+    """Fill runs of at most ``max_gap`` frames with no marker pose (None) inside the video: the
+    rigid model interpolated between the poses either side (:func:`markers.interpolate_fit`)."""
+    from hmamp.motion.markers import interpolate_fit
+
+    out = list(fits)
+    for a, b in lost_runs(np.array([f is None for f in fits])):
+        if a > 0 and b < len(fits) - 1 and b - a + 1 <= max_gap:
+            f0, f1 = fits[a - 1], fits[b + 1]
+            for t in range(a, b + 1):
+                out[t] = interpolate_fit(f0, f1, (t - a + 1) / (b - a + 2), centre)
+    return out
+
+
+def track_tool_markers(first: np.ndarray, frames: Iterator[np.ndarray], tool: np.ndarray, dict_name: str,
+                       ids: Sequence[int] | None, on_frame: Callable[[int, np.ndarray], None]) -> dict:
+    """The tool points in every frame from the markers detected in it (:class:`markers.MarkerTool`)."""
+    from hmamp.motion.markers import MarkerTool
+
+    mt = MarkerTool(first, dict_name, ids)
+    on_frame(0, first)
+    for t, frame in enumerate(frames, start=1):
+        mt.update(frame)
+        on_frame(t, frame)
+    return {"fits": [f.fit for f in mt.frames], "refused": [f.refused for f in mt.frames],
+            "used": [f.used for f in mt.frames], "marker_ids": sorted(mt.ref)}
+
+
 def extract(video: str | Path, tool_points: np.ndarray, detector: PoseDetector, *, arm: str = "auto",
             name: str | None = None, max_gap: int = 5, min_visibility: float = 0.5, fps: float | None = None,
-            smooth_window: int = 7, crop: bool = True, params: TrackerParams | None = None,
+            crop: bool = True, params: TrackerParams | None = None, tool_markers: str | None = None,
+            marker_ids: Sequence[int] | None = None, clip_fps: float | None = CLIP_FPS,
             progress: bool = True) -> Extraction:
-    """Run pose detection and tool tracking over ``video`` and retarget the result to a clip."""
+    """Run pose detection and tool tracking over ``video`` and retarget the result to a clip.
+
+    ``tool_markers``: the ArUco / AprilTag dictionary of the markers on the tool (their pose in
+    each frame carries the tool points); None tracks the tool points themselves. ``fps``: the
+    true capture rate (slow motion), overriding the container's. Raises a UserError, writing
+    nothing, when the tool was lost for more than ``max_gap`` frames during the swing.
+    """
     info = open_video(video, fps)
     where = str(info.path)
     tool = np.asarray(tool_points, dtype=np.float64).reshape(len(TOOL_ROLES), 2)
@@ -171,16 +211,23 @@ def extract(video: str | Path, tool_points: np.ndarray, detector: PoseDetector, 
             raise UserError(f"tool point {role!r} ({x:g}, {y:g}) is outside the {w}x{h} frame", "--tool-points")
     frames = iter_frames(info.path)
     first = next(frames)
-    tracker = PointTracker(first, tool, TOOL_ROLES, groups=[list(range(4))], params=params, where="--tool-points")
-    tool_track = [tool.copy()]
-    poses = [detector.detect(first, 0)]  # a bad first frame fails before the progress bar starts
+    poses: list[PoseFrame | None] = []
     try:
         with bar(info.frame_count, "tracking", unit="frame", disable=not progress) as pbar:
-            pbar.update(1)
-            for t, frame in enumerate(frames, start=1):
-                tool_track.append(tracker.update(frame)[0])
+            def on_frame(t: int, frame: np.ndarray) -> None:
                 poses.append(detector.detect(frame, int(round(1000.0 * t / info.fps))))
                 pbar.update(1)
+
+            if tool_markers:
+                marks = track_tool_markers(first, frames, tool, tool_markers, marker_ids, on_frame)
+            else:
+                tracker = PointTracker(first, tool, TOOL_ROLES, groups=[list(range(4))], params=params,
+                                       where="--tool-points")
+                tool_track = [tool.copy()]
+                on_frame(0, first)
+                for t, frame in enumerate(frames, start=1):
+                    tool_track.append(tracker.update(frame)[0])
+                    on_frame(t, frame)
     finally:
         frames.close()
         detector.close()
@@ -193,37 +240,89 @@ def extract(video: str | Path, tool_points: np.ndarray, detector: PoseDetector, 
         if p is not None:
             seen = p.visibility[side, :4] >= min_visibility
             body[t, seen] = p.image_xy[side, :4][seen]
-    kp = np.concatenate([body, np.array(tool_track)], axis=1)
+    n = len(poses)
+    report_tool: dict = {}
+    if tool_markers:
+        fits = marks["fits"]
+        detected = np.array([f is not None for f in fits])
+        tool_px = np.array([f.apply(tool) if f is not None else np.full((4, 2), np.nan) for f in fits])
+        centre = complex(*np.mean(np.concatenate([tool, tool]), axis=0))
+        filled_fits = fill_marker_gaps(fits, max_gap, centre)
+        tool_filled = np.array([f.apply(tool) if f is not None else np.full((4, 2), np.nan) for f in filled_fits])
+        refused = {str(i): frames_text(lost_runs(np.array([i in r for r in marks["refused"]])))
+                   for i in marks["marker_ids"] if any(i in r for r in marks["refused"])}
+        report_tool = {"tool_markers": tool_markers, "marker_ids": marks["marker_ids"], "markers_refused": refused}
+        lost_tool = ~detected
+    else:
+        tool_px = np.array(tool_track)
+        lost_pt = ~np.isfinite(tool_px).all(axis=-1)
+        # A tool point lost while others were verified goes where the rigid fit puts it (better than
+        # a straight line across a fast stroke). With 3+ verified the fit is checked; with only 2 it
+        # is not, so those fill no longer a gap than interpolation would (--max-gap).
+        pred = np.array(tracker.predicted)
+        n_ok = (~lost_pt).sum(axis=1)
+        use = lost_pt & (n_ok >= 2)[:, None] & np.isfinite(pred).all(axis=-1)
+        for i in range(len(TOOL_ROLES)):
+            for a, b in lost_runs(lost_pt[:, i]):
+                if b - a + 1 > max_gap:
+                    use[a:b + 1, i] &= n_ok[a:b + 1] >= 3
+        tool_filled = tool_px.copy()
+        tool_filled[use] = pred[use]
+        tool_filled = interpolate_short_gaps(tool_filled, max_gap)
+        detected = ~lost_pt.any(axis=1)
+        rej = np.array(tracker.rejected)
+        report_tool = {
+            "rigid_predicted": {r: frames_text(lost_runs(use[:, i])) for i, r in enumerate(TOOL_ROLES) if use[:, i].any()},
+            "rigid_rejected": {r: frames_text(lost_runs(rej[:, i])) for i, r in enumerate(TOOL_ROLES) if rej[:, i].any()},
+            "rigid_failed_frames": {str(t): w for t, w in enumerate(tracker.rigid_failed) if w},
+        }
+        lost_tool = lost_pt.any(axis=1)
+    still_lost = ~np.isfinite(tool_filled).all(axis=(1, 2))
+    status = np.where(~lost_tool, 0, np.where(still_lost, 2, 1))
+    tool_length = float(np.linalg.norm(tool[3] - tool[0]))
+    swing = find_swing(tool_filled[:, 3], still_lost, info.fps, tool_length, max_gap, where=where)
+    c0, c1 = swing.crop(info.fps) if crop else swing.seen
+    kp = np.concatenate([body, tool_px], axis=1)
+    span = np.concatenate([body, tool_filled], axis=1)[c0:c1]
+    filled, gaps = fill_gaps(span, ROLES, max_gap, where=where)
+    if (gaps.start, gaps.stop) != (0, c1 - c0):
+        cut = "; ".join(f"{k!r} lost in frames {frames_text([(a + c0, b + c0) for a, b in v])}"
+                        for k, v in gaps.cut.items())
+        raise UserError(f"the body was lost during the swing (frames {c0}-{c1 - 1}): {cut}; "
+                        "is the arm visible at the marked points?", where)
+    clip, summary = retarget(filled, info.fps, name or info.path.stem, info.size, crop=False,
+                             clip_fps=clip_fps, where=where)
+    summary["crop"] = [c0, c1]
     lost = ~np.isfinite(kp).all(axis=-1)
-    # A tool point lost while others were verified goes where the rigid fit puts it (better than a
-    # straight line across a fast stroke). With 3+ verified the fit is checked; with only 2 it is
-    # not, so those fill no longer a gap than interpolation would (--max-gap).
-    pred = np.array(tracker.predicted)
-    n_ok = (~lost[:, 4:]).sum(axis=1)
-    use = lost[:, 4:] & (n_ok >= 2)[:, None] & np.isfinite(pred).all(axis=-1)
-    for i in range(len(TOOL_ROLES)):
-        for a, b in lost_runs(lost[:, 4 + i]):
-            if b - a + 1 > max_gap:
-                use[a:b + 1, i] &= n_ok[a:b + 1] >= 3
-    gappy = kp.copy()
-    gappy[:, 4:][use] = pred[use]
-    filled, gaps = fill_gaps(gappy, ROLES, max_gap, where=where)
-    clip, summary = retarget(filled, info.fps, name or info.path.stem, info.size, smooth_window, crop, where=where)
-    a, b = summary["crop"]
-    summary["crop"] = [gaps.start + a, gaps.start + b]
-    rej = np.array(tracker.rejected)
     report = {
-        "video": where, "frames": len(poses), "fps": info.fps, "image_size": list(info.size),
-        "pose": type(detector).__name__, "side": side_name,
+        "video": where, "frames": n, "fps": info.fps, "image_size": list(info.size),
+        "pose": type(detector).__name__, "side": side_name, "tool": "markers" if tool_markers else "points",
         "lost_frames": {r: frames_text(lost_runs(lost[:, i])) for i, r in enumerate(ROLES) if lost[:, i].any()},
-        "interpolated": {k: frames_text(v) for k, v in gaps.interpolated.items()},
-        "rigid_predicted": {r: frames_text(lost_runs(use[:, i])) for i, r in enumerate(TOOL_ROLES) if use[:, i].any()},
-        "rigid_rejected": {r: frames_text(lost_runs(rej[:, i])) for i, r in enumerate(TOOL_ROLES) if rej[:, i].any()},
-        "rigid_failed_frames": {str(t): w for t, w in enumerate(tracker.rigid_failed) if w},
-        "kept_after_gaps": [gaps.start, gaps.stop],
-        "clip_frames": clip.num_frames, "clip_duration_s": clip.duration, **summary,
+        "interpolated": {k: frames_text([(a + c0, b + c0) for a, b in v]) for k, v in gaps.interpolated.items()},
+        **report_tool,
+        "tool_frames": {s: frames_text(lost_runs(status == k)) for k, s in enumerate(FRAME_STATUS) if (status == k).any()},
+        "frame_status": [FRAME_STATUS[k] for k in status],
+        "swing": {"start": swing.start, "strike": swing.strike, "why": swing.why},
+        "kept_after_gaps": [c0, c1],
+        "clip_frames": clip.num_frames, "clip_duration_s": clip.duration,
+        "peak_head_speed_m_s": peak_speed(clip), **summary,
     }
-    return Extraction(clip, kp, filled, (gaps.start, gaps.stop), report)
+    return Extraction(clip, kp, filled, (c0, c1), report)
+
+
+def interpolate_short_gaps(points: np.ndarray, max_gap: int) -> np.ndarray:
+    """``points (T, N, 2)`` with runs of NaN of at most ``max_gap`` frames inside the video
+    interpolated linearly, per point; longer runs and runs at the ends stay NaN."""
+    out = points.copy()
+    t = np.arange(len(points))
+    for i in range(points.shape[1]):
+        lost = ~np.isfinite(points[:, i]).all(axis=-1)
+        good = ~lost
+        for a, b in lost_runs(lost):
+            if a > 0 and b < len(points) - 1 and b - a + 1 <= max_gap:
+                for d in range(points.shape[2]):
+                    out[a:b + 1, i, d] = np.interp(t[a:b + 1], t[good], points[good, i, d])
+    return out
 
 
 SKELETON = ((0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (5, 6), (6, 7))
