@@ -40,7 +40,7 @@ class Filming:
     sub_frames: int = 3  # renders averaged over the shutter time (1 = no motion blur)
     noise: float = 2.0  # sensor noise, standard deviation in grey levels
     light_change: float = 0.3  # the scene darkens by this fraction from the first frame to the last
-    hide: tuple[int, float, int] | None = (0, 0.55, 3)  # (marker index, start as a fraction of the video, frames)
+    hide: tuple[tuple[int, ...], float, int] | None = ((0,), 0.55, 3)  # (marker indices, start as a fraction of the video, frames)
     container_fps: float | None = None  # the rate written into the file (None: fps); phones write 30
     seed: int = 0
 
@@ -96,7 +96,7 @@ def marker_quads(kp: np.ndarray) -> list[np.ndarray]:
 
 
 def _paste(big: np.ndarray, texture: np.ndarray, quad: np.ndarray, margin: float) -> None:
-    """Warp ``texture`` (square, grey) onto the 4x image so that its inner square (``margin`` of its
+    """Warp ``texture`` (square, grey) onto the SS x larger image so that its inner square (``margin`` of its
     side in from each edge) lands on ``quad`` (output px); blended at the edges (anti-aliased)."""
     n = texture.shape[0]
     lo, hi = n * margin - 0.5, n * (1 - margin) - 0.5  # the inner square's corners, pixel-centre coords
@@ -117,11 +117,12 @@ def _paste(big: np.ndarray, texture: np.ndarray, quad: np.ndarray, margin: float
 
 
 def render_marked_frame(kp: np.ndarray, size: tuple[int, int], textures: list[np.ndarray],
-                        covered: tuple[int, ...] = ()) -> np.ndarray:
-    """The 4x BGR image (uint8) of the arm at ``kp (8, 2)`` px with the markers on the tool; the
-    markers with an index in ``covered`` are under a hand."""
+                        covered: tuple[int, ...] = (), quads: list[np.ndarray] | None = None) -> np.ndarray:
+    """The ``SS`` x larger BGR image (uint8) of the arm at ``kp (8, 2)`` px with the markers on the
+    tool (at ``quads``, default :func:`marker_quads`); the markers with an index in ``covered`` are
+    under a hand."""
     big = render_frame(kp, size, None, PLAIN, big=True)
-    quads = marker_quads(kp)
+    quads = marker_quads(kp) if quads is None else quads
     for tex, quad in zip(textures, quads):
         _paste(big, tex, quad, margin=1 / 8)
     for i in covered:
@@ -129,6 +130,12 @@ def render_marked_frame(kp: np.ndarray, size: tuple[int, int], textures: list[np
         centre, r = q.mean(0), 0.85 * np.linalg.norm(q[0] - q[2])
         cv2.circle(big, tuple(int(c) for c in centre), int(r), (120, 150, 190), -1, cv2.LINE_AA)
     return big
+
+
+def marker_textures(dict_name: str, ids: tuple[int, ...], cell: int = 12) -> list[np.ndarray]:
+    """The markers on white paper: 8 cells a side, the marker's 6 and a white cell around them."""
+    return [cv2.copyMakeBorder(marker_image(dict_name, i, 6 * cell), cell, cell, cell, cell,
+                               cv2.BORDER_CONSTANT, value=245) for i in ids]
 
 
 def render_marked_video(path: str | Path, filming: Filming = Filming(), dict_name: str = DEFAULT_DICT,
@@ -143,15 +150,12 @@ def render_marked_video(path: str | Path, filming: Filming = Filming(), dict_nam
     sub_t = np.clip(times[:, None] + offsets[None, :], 0.0, SWING_S)
     truth = keypoint_paths(2, f.size, geometry=geometry, times=times / SWING_S)
     sub = keypoint_paths(2, f.size, geometry=geometry, times=sub_t.ravel() / SWING_S).reshape(n, k, len(ROLES), 2)
-    # the marker on white paper: the texture is 8 cells, the marker's 6 and a white cell around them
-    cell = 12
-    textures = [cv2.copyMakeBorder(marker_image(dict_name, i, 6 * cell), cell, cell, cell, cell,
-                                   cv2.BORDER_CONSTANT, value=245) for i in ids]
+    textures = marker_textures(dict_name, ids)
     hidden = np.zeros((n, len(ids)), bool)
     if f.hide is not None:
         which, start, count = f.hide
         first = int(round(start * n))
-        hidden[first:first + count, which] = True
+        hidden[first:first + count, list(which)] = True
     rng = np.random.default_rng(f.seed)
     with video_writer(path, f.size, f.container_fps or f.fps) as send:
         for t in range(n):

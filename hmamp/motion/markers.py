@@ -69,7 +69,7 @@ def write_sheet(out: str | Path, dict_name: str = DEFAULT_DICT, ids: Sequence[in
     if not 0.005 <= side_m <= 0.15:
         raise UserError(f"marker side must be 0.005-0.15 m, got {side_m:g}", "--size")
     w_in, h_in = A4_IN
-    margin, gap = 0.8, max(0.6, 0.5 * side_in)
+    margin, gap = 0.8, 0.6
     per_row = max(1, int((w_in - 2 * margin + gap) // (side_in + gap)))
     rows = -(-len(ids) // per_row)
     if margin + rows * (side_in + gap + 0.3) + 1.5 > h_in:
