@@ -11,7 +11,7 @@ import numpy as np
 from hmamp.fileio import write_json
 from hmamp.motion.clip import FUNCTION, ROLES, Clip, clip_paths, load_clip, save_clip
 
-HUMAN_PEAK_SPEED = (1.0, 12.0)  # m/s, what a hammer head swung by a person reaches (typically 3-7)
+HUMAN_PEAK_SPEED = (1.5, 15.0)  # m/s, a hammer head swung by a person (3-7; the published clips: 2.9-3.4)
 
 
 def peak_speed(clip: Clip) -> float:

@@ -1,8 +1,9 @@
 """A test bed that looks like real footage: a marked hammer swung at human speed, filmed from the side.
 
 The arm and the swing are :mod:`hmamp.motion.synthetic_video`'s (still, wind-up, strike, still),
-but timed in seconds and scaled so that the hammer head moves as a person's does (about 6 m/s at
-its fastest, 3 m/s shortly before contact). Printed ArUco markers are textures on the handle and
+but timed in seconds so that the hammer head moves as a person's does: about 6 m/s at its fastest
+(a real hammer: 3-7 m/s), and for its rise as fast as in the published clips (3.2 m/s over 0.53 m
+there, 8.2 m/s over 1.23 m here, both in the clips' robot scale). Printed ArUco markers are textures on the handle and
 on the head (each on a white paper square); the tool points themselves carry no marks. A frame is
 filmed as a camera would: the mean of sub-frame renders over the shutter time (motion blur), a
 lighting change (the scene darkens through the video), sensor noise, and a hand over one marker
