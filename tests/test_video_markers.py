@@ -145,3 +145,18 @@ def test_markerless_tracker_that_loses_the_swing_refuses(tmp_path, capsys):
         line = one_error_line(capsys)
         assert line.startswith("hmamp: error: the tool was lost in frames ") and "29 (" in line, line
         assert not out.exists() and not rep.exists()
+
+
+def test_true_rate_from_the_slow_motion_tag_or_fps(tmp_path):
+    """A phone's slow motion says 30 fps in the container and the rate filmed at in its metadata."""
+    from hmamp.motion.video import open_video, video_writer
+
+    tagged, plain = tmp_path / "tagged.mp4", tmp_path / "plain.mp4"
+    for path, tags in ((tagged, {"com.android.capture.fps": "240.000000"}), (plain, None)):
+        with video_writer(path, (64, 48), 30.0, tags) as send:
+            for _ in range(3):
+                send(np.zeros((48, 64, 3), np.uint8))
+    info = open_video(tagged)
+    assert (info.fps, info.fps_source) == (240.0, "com.android.capture.fps")
+    assert (open_video(plain).fps, open_video(plain).fps_source) == (30.0, "container")
+    assert (open_video(tagged, fps=120).fps, open_video(tagged, fps=120).fps_source) == (120, "--fps")

@@ -43,6 +43,7 @@ class Filming:
     light_change: float = 0.3  # the scene darkens by this fraction from the first frame to the last
     hide: tuple[tuple[int, ...], float, int] | None = ((0,), 0.55, 3)  # (marker indices, start as a fraction of the video, frames)
     container_fps: float | None = None  # the rate written into the file (None: fps); phones write 30
+    capture_tag: bool = False  # also write the true rate as Android does (com.android.capture.fps)
     seed: int = 0
 
 
@@ -158,7 +159,8 @@ def render_marked_video(path: str | Path, filming: Filming = Filming(), dict_nam
         first = int(round(start * n))
         hidden[first:first + count, list(which)] = True
     rng = np.random.default_rng(f.seed)
-    with video_writer(path, f.size, f.container_fps or f.fps) as send:
+    tags = {"com.android.capture.fps": f"{f.fps:.6f}"} if f.capture_tag else None
+    with video_writer(path, f.size, f.container_fps or f.fps, tags) as send:
         for t in range(n):
             covered = tuple(np.flatnonzero(hidden[t]).tolist())
             if np.ptp(sub[t], axis=0).max() < 1e-6:  # still: every sub-frame is the same render

@@ -54,13 +54,40 @@ def parse_points(text: str, names: Sequence[str], option: str) -> np.ndarray:
 @dataclass
 class VideoInfo:
     path: Path
-    fps: float
+    fps: float  # the true capture rate
     size: tuple[int, int]  # (width, height) px
     frame_count: int  # as the container says (may be approximate)
+    fps_source: str = "container"  # where fps came from: "--fps", a metadata tag's name, "container"
+
+
+CAPTURE_RATE_TAGS = ("com.android.capture.fps",)  # metadata of slow-motion files: the rate filmed at
+
+
+def capture_fps(path: str | Path) -> tuple[float, str] | None:
+    """The capture rate a slow-motion file states in its metadata (and the tag's name), if any.
+
+    Phones write slow motion with a 30 fps playback rate in the container; Android keeps the rate
+    it filmed at in ``com.android.capture.fps``. Read with the ffmpeg that imageio-ffmpeg ships.
+    """
+    import subprocess
+
+    import imageio_ffmpeg
+
+    try:
+        res = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", f"file:{path}"],
+                             capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    for tag in CAPTURE_RATE_TAGS:
+        m = re.search(rf"^\s*{re.escape(tag)}\s*:\s*([0-9.]+)\s*$", res.stderr, re.M)
+        if m and 1.0 <= float(m.group(1)) <= 2000.0:
+            return float(m.group(1)), tag
+    return None
 
 
 def open_video(path: str | Path, fps: float | None = None) -> VideoInfo:
-    """Check that ``path`` is a readable video with at least one frame."""
+    """Check that ``path`` is a readable video with at least one frame; its true frame rate is
+    ``fps`` if given, else the capture rate in its metadata (slow motion), else the container's."""
     p = Path(path)
     if not p.is_file():
         raise UserError("video file not found", str(p))
@@ -71,11 +98,15 @@ def open_video(path: str | Path, fps: float | None = None) -> VideoInfo:
         ok, frame = cap.read()
         if not ok or frame is None:
             raise UserError("the video has no frames", str(p))
-        rate = fps or float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
+        rate, source = float(cap.get(cv2.CAP_PROP_FPS) or 0.0), "container"
+        if fps:
+            rate, source = fps, "--fps"
+        elif (stated := capture_fps(p)) is not None:
+            rate, source = stated
         if not (np.isfinite(rate) and 1.0 <= rate <= 2000.0):
             raise UserError(f"the video does not say its frame rate ({rate:g}); give --fps", str(p))
         count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
-        return VideoInfo(p, rate, (frame.shape[1], frame.shape[0]), max(count, 1))
+        return VideoInfo(p, rate, (frame.shape[1], frame.shape[0]), max(count, 1), source)
     finally:
         cap.release()
 
@@ -295,7 +326,7 @@ def extract(video: str | Path, tool_points: np.ndarray, detector: PoseDetector, 
     summary["crop"] = [c0, c1]
     lost = ~np.isfinite(kp).all(axis=-1)
     report = {
-        "video": where, "frames": n, "fps": info.fps, "image_size": list(info.size),
+        "video": where, "frames": n, "fps": info.fps, "fps_source": info.fps_source, "image_size": list(info.size),
         "pose": type(detector).__name__, "side": side_name, "tool": "markers" if tool_markers else "points",
         "lost_frames": {r: frames_text(lost_runs(lost[:, i])) for i, r in enumerate(ROLES) if lost[:, i].any()},
         "interpolated": {k: frames_text([(a + c0, b + c0) for a, b in v]) for k, v in gaps.interpolated.items()},
@@ -348,16 +379,20 @@ def draw_overlay(frame: np.ndarray, kp: np.ndarray, lost: np.ndarray, label: str
 
 
 @contextmanager
-def video_writer(path: str | Path, size: tuple[int, int], fps: float) -> Iterator[Callable[[np.ndarray], None]]:
-    """Yield ``send(frame_bgr)``; frames stream into an H.264 MP4 (near-lossless), written atomically."""
+def video_writer(path: str | Path, size: tuple[int, int], fps: float,
+                 metadata: dict[str, str] | None = None) -> Iterator[Callable[[np.ndarray], None]]:
+    """Yield ``send(frame_bgr)``; frames stream into an H.264 MP4 (near-lossless), written atomically.
+    ``metadata``: tags written into the file (any name: ffmpeg's ``use_metadata_tags``)."""
     import imageio_ffmpeg
 
     w, h = size
+    tags = [a for k, v in (metadata or {}).items() for a in ("-metadata", f"{k}={v}")]
+    tags += ["-movflags", "use_metadata_tags"] if tags else []
     with atomic_path(path) as tmp:
         out = tmp.with_name(tmp.stem + ".mp4")  # ffmpeg picks the container from the extension
         try:
             writer = imageio_ffmpeg.write_frames(str(out), (w, h), fps=fps, codec="libx264", quality=None,
-                                                 output_params=["-crf", "12", "-preset", "fast"],
+                                                 output_params=["-crf", "12", "-preset", "fast", *tags],
                                                  macro_block_size=1, ffmpeg_log_level="error")
             writer.send(None)
             try:

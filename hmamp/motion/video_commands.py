@@ -42,7 +42,8 @@ def register(gsub: argparse._SubParsersAction) -> None:
                         "during the swing stops with an error and writes nothing (default: 5)")
     p.add_argument("--fps", type=float,
                    help="the true capture rate: give it for slow motion (phones often write 30 in the file "
-                        "for a 240 fps video); default: the file's rate")
+                        "for a 240 fps video); default: the capture rate in the file's metadata "
+                        "(com.android.capture.fps), else the file's rate")
     p.add_argument("--clip-fps", type=float, default=CLIP_FPS,
                    help=f"rate of the clip written, resampled in real time (default: {CLIP_FPS:g})")
     p.add_argument("--no-crop", action="store_true",
@@ -169,7 +170,7 @@ def run_extract(args: argparse.Namespace) -> int:
     r = result.report
     lost = "; ".join(f"{k} {v}" for k, v in r["lost_frames"].items()) or "none"
     print(f"wrote {out}: {r['clip_frames']} frames at {r['clip_fps']:g} fps ({r['clip_duration_s']:.3f} s) from "
-          f"frames {r['crop'][0]}-{r['crop'][1] - 1} of {r['frames']} at {r['fps']:g} fps, scale "
+          f"frames {r['crop'][0]}-{r['crop'][1] - 1} of {r['frames']} at {r['fps']:g} fps ({r['fps_source']}), scale "
           f"{1000 * r['mapping']['scale_m_per_px']:.3f} mm/px{', mirrored' if r['mapping']['mirrored'] else ''}; "
           f"peak head speed {r['peak_head_speed_m_s']:.2f} m/s; lost frames: {lost}")
     print(f"swing: {r['swing']['why']}")
