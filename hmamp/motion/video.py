@@ -314,13 +314,14 @@ def extract(video: str | Path, tool_points: np.ndarray, detector: PoseDetector, 
     swing = find_swing(tool_filled[:, 3], still_lost, info.fps, tool_length, max_gap, where=where)
     c0, c1 = swing.crop(info.fps) if crop else swing.seen
     kp = np.concatenate([body, tool_px], axis=1)
-    span = np.concatenate([body, tool_filled], axis=1)[c0:c1]
+    span = np.concatenate([body, tool_filled], axis=1)[c0:c1]  # the tool is complete here; the body may have gaps
     filled, gaps = fill_gaps(span, ROLES, max_gap, where=where)
-    if (gaps.start, gaps.stop) != (0, c1 - c0):
+    if c0 + gaps.start > swing.start or c0 + gaps.stop <= swing.strike:  # the body's loss cut into the swing
         cut = "; ".join(f"{k!r} lost in frames {frames_text([(a + c0, b + c0) for a, b in v])}"
                         for k, v in gaps.cut.items())
-        raise UserError(f"the body was lost during the swing (frames {c0}-{c1 - 1}): {cut}; "
+        raise UserError(f"the body was lost during the swing (frames {swing.start}-{swing.strike}): {cut}; "
                         "is the arm visible at the marked points?", where)
+    span0, (c0, c1) = c0, (c0 + gaps.start, c0 + gaps.stop)
     clip, summary = retarget(filled, info.fps, name or info.path.stem, info.size, crop=False,
                              clip_fps=clip_fps, where=where)
     summary["crop"] = [c0, c1]
@@ -329,7 +330,7 @@ def extract(video: str | Path, tool_points: np.ndarray, detector: PoseDetector, 
         "video": where, "frames": n, "fps": info.fps, "fps_source": info.fps_source, "image_size": list(info.size),
         "pose": type(detector).__name__, "side": side_name, "tool": "markers" if tool_markers else "points",
         "lost_frames": {r: frames_text(lost_runs(lost[:, i])) for i, r in enumerate(ROLES) if lost[:, i].any()},
-        "interpolated": {k: frames_text([(a + c0, b + c0) for a, b in v]) for k, v in gaps.interpolated.items()},
+        "interpolated": {k: frames_text([(a + span0, b + span0) for a, b in v]) for k, v in gaps.interpolated.items()},
         **report_tool,
         "tool_frames": {s: frames_text(lost_runs(status == k)) for k, s in enumerate(FRAME_STATUS) if (status == k).any()},
         "frame_status": [FRAME_STATUS[k] for k in status],
