@@ -116,7 +116,8 @@ def run_marked(folder: Path) -> list[dict]:
             seen = np.isfinite(pts).all(axis=(1, 2))
             err = np.linalg.norm(pts - v.keypoints[:, 4:], axis=-1).max(axis=1)[seen]
             d, d0 = pts[:, 2] - pts[:, 0], v.keypoints[:, 6] - v.keypoints[:, 4]
-            ang = np.degrees(np.abs(np.angle(np.exp(1j * (np.arctan2(d[:, 1], d[:, 0]) - np.arctan2(d0[:, 1], d0[:, 0]))))))[seen]
+            turn = np.arctan2(d[:, 1], d[:, 0]) - np.arctan2(d0[:, 1], d0[:, 0])
+            ang = np.degrees(np.abs(np.angle(np.exp(1j * turn))))[seen]
             rows.append({
                 "case": name, "mode": mode, "frames": v.num_frames, "head_px_per_frame": v.max_head_speed(),
                 "angle_error_mean_deg": float(ang.mean()), "angle_error_max_deg": float(ang.max()),

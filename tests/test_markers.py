@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from hmamp.cli import main
-from hmamp.motion.marked_video import SS, marker_quads, marker_textures, render_marked_frame
+from hmamp.motion.marked_video import marker_quads, marker_textures, render_marked_frame
 from hmamp.motion.markers import MarkerTool, detect, interpolate_fit, make_detector
 from hmamp.motion.rigid import Similarity
 from hmamp.motion.synthetic_video import keypoint_paths
@@ -111,4 +111,3 @@ def test_interpolated_pose_turns_and_moves_halfway():
     assert abs(half.scale - 1) < 1e-12
     c = np.array([[5.0, 5.0]])
     np.testing.assert_allclose(half.apply(c), (a.apply(c) + b.apply(c)) / 2, atol=1e-12)
-    assert SS >= 2

@@ -30,7 +30,8 @@ def test_pick_shows_the_markers_previews_them_and_prints_the_marker_command(tmp_
     v = render_marked_video(tmp_path / "swing.mp4", Filming(fps=30, shutter_s=1 / 500, hide=None))
     save = tmp_path / "cmd.sh"
     proc = subprocess.Popen([sys.executable, "-m", "hmamp", "motion", "pick", str(v.path), "--tool-markers",
-                             "DICT_4X4_50", "--save", str(save)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "DICT_4X4_50", "--save", str(save)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = proc.stdout.readline()
         url = re.search(r"http://127\.0\.0\.1:\d+/", line).group(0)

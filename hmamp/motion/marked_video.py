@@ -41,7 +41,8 @@ class Filming:
     sub_frames: int = 3  # renders averaged over the shutter time (1 = no motion blur)
     noise: float = 2.0  # sensor noise, standard deviation in grey levels
     light_change: float = 0.3  # the scene darkens by this fraction from the first frame to the last
-    hide: tuple[tuple[int, ...], float, int] | None = ((0,), 0.55, 3)  # (marker indices, start as a fraction of the video, frames)
+    # a hand over markers: (marker indices, start as a fraction of the video, frames)
+    hide: tuple[tuple[int, ...], float, int] | None = ((0,), 0.55, 3)
     container_fps: float | None = None  # the rate written into the file (None: fps); phones write 30
     capture_tag: bool = False  # also write the true rate as Android does (com.android.capture.fps)
     seed: int = 0

@@ -56,8 +56,8 @@ def find_swing(head: np.ndarray, lost: np.ndarray, fps: float, tool_length: floa
         raise UserError("the tool was not found in any frame", where)
 
     def fail(why: str) -> UserError:
-        return UserError(f"the tool was lost in frames {frames_text(runs)} ({why}; longest gap filled: --max-gap {max_gap} "
-                         "frames); film in slow motion, mark the tool, or cut the video", where)
+        return UserError(f"the tool was lost in frames {frames_text(runs)} ({why}; longest gap filled: "
+                         f"--max-gap {max_gap} frames); film in slow motion, mark the tool, or cut the video", where)
 
     a, b = max(seen_runs, key=lambda r: float(np.ptp(head[r[0]:r[1] + 1], axis=0).max()))
     b += 1

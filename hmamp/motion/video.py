@@ -207,9 +207,10 @@ def fill_marker_gaps(fits: list, max_gap: int, centre: complex) -> list:
     return out
 
 
-def track_tool_markers(first: np.ndarray, frames: Iterator[np.ndarray], tool: np.ndarray, dict_name: str,
-                       ids: Sequence[int] | None, on_frame: Callable[[int, np.ndarray], None]) -> dict:
-    """The tool points in every frame from the markers detected in it (:class:`markers.MarkerTool`)."""
+def track_tool_markers(first: np.ndarray, frames: Iterator[np.ndarray], dict_name: str, ids: Sequence[int] | None,
+                       on_frame: Callable[[int, np.ndarray], None]) -> dict:
+    """The tool's pose in every frame from the markers detected in it (:class:`markers.MarkerTool`);
+    ``on_frame(t, frame)`` is called on each frame after its markers."""
     from hmamp.motion.markers import MarkerTool
 
     mt = MarkerTool(first, dict_name, ids)
@@ -218,7 +219,61 @@ def track_tool_markers(first: np.ndarray, frames: Iterator[np.ndarray], tool: np
         mt.update(frame)
         on_frame(t, frame)
     return {"fits": [f.fit for f in mt.frames], "refused": [f.refused for f in mt.frames],
-            "used": [f.used for f in mt.frames], "marker_ids": sorted(mt.ref)}
+            "used": [f.used for f in mt.frames], "marker_ids": sorted(mt.ref), "dict_name": dict_name}
+
+
+@dataclass
+class ToolTrack:
+    """The four tool points through the video."""
+
+    points: np.ndarray  # (T, 4, 2) px as found, NaN where lost
+    filled: np.ndarray  # (T, 4, 2) px, gaps of at most --max-gap frames filled (NaN: still lost)
+    seen: np.ndarray  # (T,) bool: the whole tool was found in the frame
+    report: dict
+
+
+def tool_from_markers(marks: dict, tool: np.ndarray, max_gap: int) -> ToolTrack:
+    """Tool points carried by the markers' pose (:func:`track_tool_markers`); short gaps filled
+    by the rigid model between the poses either side."""
+    fits = marks["fits"]
+    centre = complex(*tool.mean(axis=0))
+
+    def apply(fs: list) -> np.ndarray:
+        return np.array([f.apply(tool) if f is not None else np.full((4, 2), np.nan) for f in fs])
+
+    ids = marks["marker_ids"]
+    refused = {str(i): frames_text(lost_runs(np.array([i in r for r in marks["refused"]])))
+               for i in ids if any(i in r for r in marks["refused"])}
+    return ToolTrack(apply(fits), apply(fill_marker_gaps(fits, max_gap, centre)),
+                     np.array([f is not None for f in fits]),
+                     {"tool_markers": marks["dict_name"], "marker_ids": ids, "markers_refused": refused})
+
+
+def tool_from_points(tracker: PointTracker, track: list[np.ndarray], max_gap: int) -> ToolTrack:
+    """Tool points tracked by :class:`PointTracker`; a point lost while others were verified goes
+    where the rigid fit puts it (better than a straight line across a fast stroke), the other
+    short gaps are interpolated."""
+    points = np.array(track)
+    lost = ~np.isfinite(points).all(axis=-1)
+    # With 3+ verified the fit is checked; with only 2 it is not, so those fill no longer a gap
+    # than interpolation would (--max-gap).
+    pred = np.array(tracker.predicted)
+    n_ok = (~lost).sum(axis=1)
+    use = lost & (n_ok >= 2)[:, None] & np.isfinite(pred).all(axis=-1)
+    for i in range(len(TOOL_ROLES)):
+        for a, b in lost_runs(lost[:, i]):
+            if b - a + 1 > max_gap:
+                use[a:b + 1, i] &= n_ok[a:b + 1] >= 3
+    filled = points.copy()
+    filled[use] = pred[use]
+    rej = np.array(tracker.rejected)
+
+    def runs(mask: np.ndarray) -> dict[str, str]:
+        return {r: frames_text(lost_runs(mask[:, i])) for i, r in enumerate(TOOL_ROLES) if mask[:, i].any()}
+
+    report = {"rigid_predicted": runs(use), "rigid_rejected": runs(rej),
+              "rigid_failed_frames": {str(t): w for t, w in enumerate(tracker.rigid_failed) if w}}
+    return ToolTrack(points, interpolate_short_gaps(filled, max_gap), ~lost.any(axis=1), report)
 
 
 def extract(video: str | Path, tool_points: np.ndarray, detector: PoseDetector, *, arm: str = "auto",
@@ -250,7 +305,7 @@ def extract(video: str | Path, tool_points: np.ndarray, detector: PoseDetector, 
                 pbar.update(1)
 
             if tool_markers:
-                marks = track_tool_markers(first, frames, tool, tool_markers, marker_ids, on_frame)
+                marks = track_tool_markers(first, frames, tool_markers, marker_ids, on_frame)
             else:
                 tracker = PointTracker(first, tool, TOOL_ROLES, groups=[list(range(4))], params=params,
                                        where="--tool-points")
@@ -272,49 +327,15 @@ def extract(video: str | Path, tool_points: np.ndarray, detector: PoseDetector, 
             seen = p.visibility[side, :4] >= min_visibility
             body[t, seen] = p.image_xy[side, :4][seen]
     n = len(poses)
-    report_tool: dict = {}
-    if tool_markers:
-        fits = marks["fits"]
-        detected = np.array([f is not None for f in fits])
-        tool_px = np.array([f.apply(tool) if f is not None else np.full((4, 2), np.nan) for f in fits])
-        centre = complex(*np.mean(np.concatenate([tool, tool]), axis=0))
-        filled_fits = fill_marker_gaps(fits, max_gap, centre)
-        tool_filled = np.array([f.apply(tool) if f is not None else np.full((4, 2), np.nan) for f in filled_fits])
-        refused = {str(i): frames_text(lost_runs(np.array([i in r for r in marks["refused"]])))
-                   for i in marks["marker_ids"] if any(i in r for r in marks["refused"])}
-        report_tool = {"tool_markers": tool_markers, "marker_ids": marks["marker_ids"], "markers_refused": refused}
-        lost_tool = ~detected
-    else:
-        tool_px = np.array(tool_track)
-        lost_pt = ~np.isfinite(tool_px).all(axis=-1)
-        # A tool point lost while others were verified goes where the rigid fit puts it (better than
-        # a straight line across a fast stroke). With 3+ verified the fit is checked; with only 2 it
-        # is not, so those fill no longer a gap than interpolation would (--max-gap).
-        pred = np.array(tracker.predicted)
-        n_ok = (~lost_pt).sum(axis=1)
-        use = lost_pt & (n_ok >= 2)[:, None] & np.isfinite(pred).all(axis=-1)
-        for i in range(len(TOOL_ROLES)):
-            for a, b in lost_runs(lost_pt[:, i]):
-                if b - a + 1 > max_gap:
-                    use[a:b + 1, i] &= n_ok[a:b + 1] >= 3
-        tool_filled = tool_px.copy()
-        tool_filled[use] = pred[use]
-        tool_filled = interpolate_short_gaps(tool_filled, max_gap)
-        detected = ~lost_pt.any(axis=1)
-        rej = np.array(tracker.rejected)
-        report_tool = {
-            "rigid_predicted": {r: frames_text(lost_runs(use[:, i])) for i, r in enumerate(TOOL_ROLES) if use[:, i].any()},
-            "rigid_rejected": {r: frames_text(lost_runs(rej[:, i])) for i, r in enumerate(TOOL_ROLES) if rej[:, i].any()},
-            "rigid_failed_frames": {str(t): w for t, w in enumerate(tracker.rigid_failed) if w},
-        }
-        lost_tool = lost_pt.any(axis=1)
+    tt = tool_from_markers(marks, tool, max_gap) if tool_markers else tool_from_points(tracker, tool_track, max_gap)
+    tool_px, tool_filled, lost_tool, report_tool = tt.points, tt.filled, ~tt.seen, tt.report
     still_lost = ~np.isfinite(tool_filled).all(axis=(1, 2))
     status = np.where(~lost_tool, 0, np.where(still_lost, 2, 1))
     tool_length = float(np.linalg.norm(tool[3] - tool[0]))
     swing = find_swing(tool_filled[:, 3], still_lost, info.fps, tool_length, max_gap, where=where)
     c0, c1 = swing.crop(info.fps) if crop else swing.seen
     kp = np.concatenate([body, tool_px], axis=1)
-    span = np.concatenate([body, tool_filled], axis=1)[c0:c1]  # the tool is complete here; the body may have gaps
+    span = np.concatenate([body, tool_filled], axis=1)[c0:c1]  # the tool is whole here; the body may have gaps
     filled, gaps = fill_gaps(span, ROLES, max_gap, where=where)
     if c0 + gaps.start > swing.start or c0 + gaps.stop <= swing.strike:  # the body's loss cut into the swing
         cut = "; ".join(f"{k!r} lost in frames {frames_text([(a + c0, b + c0) for a, b in v])}"
@@ -327,12 +348,15 @@ def extract(video: str | Path, tool_points: np.ndarray, detector: PoseDetector, 
     summary["crop"] = [c0, c1]
     lost = ~np.isfinite(kp).all(axis=-1)
     report = {
-        "video": where, "frames": n, "fps": info.fps, "fps_source": info.fps_source, "image_size": list(info.size),
+        "video": where, "frames": n, "fps": info.fps, "fps_source": info.fps_source,
+        "image_size": list(info.size),
         "pose": type(detector).__name__, "side": side_name, "tool": "markers" if tool_markers else "points",
         "lost_frames": {r: frames_text(lost_runs(lost[:, i])) for i, r in enumerate(ROLES) if lost[:, i].any()},
-        "interpolated": {k: frames_text([(a + span0, b + span0) for a, b in v]) for k, v in gaps.interpolated.items()},
+        "interpolated": {k: frames_text([(a + span0, b + span0) for a, b in v])
+                         for k, v in gaps.interpolated.items()},
         **report_tool,
-        "tool_frames": {s: frames_text(lost_runs(status == k)) for k, s in enumerate(FRAME_STATUS) if (status == k).any()},
+        "tool_frames": {s: frames_text(lost_runs(status == k)) for k, s in enumerate(FRAME_STATUS)
+                        if (status == k).any()},
         "frame_status": [FRAME_STATUS[k] for k in status],
         "swing": {"start": swing.start, "strike": swing.strike, "why": swing.why},
         "kept_after_gaps": [c0, c1],
