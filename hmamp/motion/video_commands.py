@@ -54,7 +54,7 @@ def register(gsub: argparse._SubParsersAction) -> None:
 
     m = gsub.add_parser(
         "markers", help="write a printable sheet of markers for the tool (PDF and PNG, true scale)",
-        description="Write a sheet of ArUco / AprilTag markers at true scale: print it at 100 %%, check the 5 cm "
+        description="Write a sheet of ArUco / AprilTag markers at true scale: print it at 100 %, check the 5 cm "
                     "bar with a ruler, and tape the markers flat on the tool's handle and head, facing the camera. "
                     "Then 'hmamp motion extract VIDEO --tool-markers DICT' finds the tool in every frame.")
     m.add_argument("--out", required=True, metavar="PATH", help="the sheet: PATH.pdf and PATH.png are written")
