@@ -160,3 +160,22 @@ def test_true_rate_from_the_slow_motion_tag_or_fps(tmp_path):
     assert (info.fps, info.fps_source) == (240.0, "com.android.capture.fps")
     assert (open_video(plain).fps, open_video(plain).fps_source) == (30.0, "container")
     assert (open_video(tagged, fps=120).fps, open_video(tagged, fps=120).fps_source) == (120, "--fps")
+
+
+def test_marker_options_and_their_errors(videos, tmp_path, capsys):
+    v = videos["30 sharp"]
+    out, rep = tmp_path / "c.json", tmp_path / "r.json"
+    assert main(extract_args(v, out, "--marker-ids", "1", "--json", str(rep))) == 0  # the head's marker alone
+    assert json.loads(rep.read_text())["marker_ids"] == [1]
+    out.unlink()
+    bad = {("--marker-ids", "7"): "no DICT_4X4_50 marker found on the first frame",
+           ("--marker-ids", "99"): "0-49 for DICT_4X4_50", ("--fps", "0"): "must be 1-2000"}
+    for extra, what in bad.items():
+        assert main(extract_args(v, out, *extra)) == 2
+        assert what in one_error_line(capsys)
+    args = extract_args(v, out)
+    args[args.index("DICT_4X4_50")] = "DICT_4X4_5"
+    assert main(args) == 2 and "unknown marker dictionary 'DICT_4X4_5'" in one_error_line(capsys)
+    no_markers = [a for a in extract_args(v, out) if a not in ("--tool-markers", "DICT_4X4_50")]
+    assert main([*no_markers, "--marker-ids", "1"]) == 2 and "needs --tool-markers" in one_error_line(capsys)
+    assert not out.exists()

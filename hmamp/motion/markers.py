@@ -192,10 +192,11 @@ class MarkerTool:
 
     def __post_init__(self) -> None:
         self.detector = make_detector(self.dict_name)
-        n = dictionary(self.dict_name).bytesList.shape[0]
-        wanted = range(n) if self.ids is None else check_ids(self.dict_name, self.ids, self.where)
-        self.templates = {i: marker_template(self.dict_name, i) for i in wanted}
+        wanted = None if self.ids is None else set(check_ids(self.dict_name, self.ids, self.where))
+        seen = [i for i in detect(self.detector, self.first_frame) if wanted is None or i in wanted]
+        self.templates = {i: marker_template(self.dict_name, i) for i in seen}
         seen = detect(self.detector, self.first_frame, self.templates)
+        seen = {i: c for i, c in seen.items() if i in self.templates}
         if not seen:
             raise UserError(f"no {self.dict_name} marker found on the first frame: is the tool marked, the "
                             "marker flat and facing the camera, the dictionary the one printed?", self.where)
