@@ -164,14 +164,12 @@ def render_marked_video(path: str | Path, filming: Filming = Filming(), dict_nam
     with video_writer(path, f.size, f.container_fps or f.fps, tags) as send:
         for t in range(n):
             covered = tuple(np.flatnonzero(hidden[t]).tolist())
-            if np.ptp(sub[t], axis=0).max() < 1e-6:  # still: every sub-frame is the same render
-                acc = render_marked_frame(sub[t, 0], f.size, textures, covered).astype(np.float32)
-            else:
-                acc = np.zeros((h * SS, w * SS, 3), np.float32)
-                for j in range(k):
-                    acc += render_marked_frame(sub[t, j], f.size, textures, covered)
-                acc /= k
-            img = cv2.resize(acc, (w, h), interpolation=cv2.INTER_AREA)
+            still = np.ptp(sub[t], axis=0).max() < 1e-6  # every sub-frame the same render
+            img = np.zeros((h, w, 3), np.float32)
+            for j in range(1 if still else k):  # shrunk one by one: the mean of the shrunk is the shrunk mean
+                big = render_marked_frame(sub[t, j], f.size, textures, covered).astype(np.float32)
+                img += cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA)
+            img /= 1 if still else k
             img *= 1.0 - f.light_change * t / max(n - 1, 1)
             img += f.noise * rng.standard_normal(img.shape, dtype=np.float32)
             send(np.clip(img, 0, 255).round().astype(np.uint8))

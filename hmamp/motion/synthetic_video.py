@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import cv2
@@ -193,13 +194,22 @@ def _markers(kp: np.ndarray, extra: bool) -> list[tuple[np.ndarray, np.ndarray]]
     return out
 
 
+@lru_cache(maxsize=4)
+def _wall(h: int, w: int) -> np.ndarray:
+    """The plain wall behind the person: no texture for the tracker to latch onto (cached: filling
+    a 3-channel image costs more than copying one)."""
+    img = np.empty((h, w, 3), np.uint8)
+    img[:] = (196, 202, 205)
+    img.flags.writeable = False
+    return img
+
+
 def render_frame(kp: np.ndarray, size: tuple[int, int], occluder: tuple[np.ndarray, np.ndarray] | None = None,
                  style: Style = Style(), big: bool = False) -> np.ndarray:
     """One BGR uint8 frame of the arm at keypoints ``kp (8, 2)`` px (``big``: the 4x image)."""
     w, h = size
     ss = style.supersample
-    big_img = np.empty((h * ss, w * ss, 3), np.uint8)
-    big_img[:] = (196, 202, 205)  # plain wall: no texture for the tracker to latch onto
+    big_img = _wall(h * ss, w * ss).copy()
     hip, sh, el, wr, gr, ha, mid, fn = kp
     s = h / 240.0
     neck = sh + np.array([0.0, -14.0 * s])
