@@ -83,7 +83,12 @@ def register(gsub: argparse._SubParsersAction) -> None:
 
 
 def run_markers(args: argparse.Namespace) -> int:
-    from hmamp.motion.markers import write_sheet
+    try:
+        from hmamp.motion.markers import write_sheet
+    except ImportError as e:
+        if e.name != "cv2":
+            raise
+        raise UserError("markers need OpenCV: pip install 'hmamp[video]'", "hmamp motion markers") from None
 
     files = write_sheet(args.out, args.dict, args.ids, args.size)
     print(f"wrote {' and '.join(map(str, files))}: {args.dict} ids {' '.join(map(str, args.ids))}, "
