@@ -179,3 +179,22 @@ def test_marker_options_and_their_errors(videos, tmp_path, capsys):
     no_markers = [a for a in extract_args(v, out) if a not in ("--tool-markers", "DICT_4X4_50")]
     assert main([*no_markers, "--marker-ids", "1"]) == 2 and "needs --tool-markers" in one_error_line(capsys)
     assert not out.exists()
+
+
+def test_find_swing_names_a_loss_during_the_swing_and_crops_one_outside_it():
+    from hmamp.errors import UserError
+
+    t = np.arange(60.0)
+    x = 100 * np.clip((t - 15) / 30, 0, 1)  # moving from frame 15 to 45 (central differences)
+    head = np.stack([x, np.zeros_like(x)], -1)
+    lost = np.zeros(60, bool)
+    s = find_swing(head, lost, 60.0, 50.0, 5)
+    assert (s.start, s.strike, s.seen) == (15, 45, (0, 60)) and s.crop(60.0) == (12, 49)  # 3 still frames a side
+    lost[52:] = True  # lost in the still tail: cropped away, said so
+    s = find_swing(np.where(lost[:, None], np.nan, head), lost, 60.0, 50.0, 5)
+    assert (s.start, s.strike) == (15, 45) and "frames 52-59 (tool lost) are outside the swing" in s.why
+    lost[:] = False
+    lost[30:] = True  # lost while the head moves: an error naming the frames
+    with pytest.raises(UserError) as e:
+        find_swing(np.where(lost[:, None], np.nan, head), lost, 60.0, 50.0, 5)
+    assert str(e.value).startswith("the tool was lost in frames 30-59 (the head was still moving at frame 29")

@@ -62,19 +62,22 @@ def find_swing(head: np.ndarray, lost: np.ndarray, fps: float, tool_length: floa
     a, b = max(seen_runs, key=lambda r: float(np.ptp(head[r[0]:r[1] + 1], axis=0).max()))
     b += 1
     path = head[a:b]
+    v = speed(path, fps) if b - a > 1 else np.zeros(1)
+    # moving at a frame next to lost ones: faster than a tenth of the peak and than 1 px a frame
+    # (a still head's tracking jitter)
+    fast = max(MOVING_FRACTION * float(v.max()), fps)
+    if a > 0 and v[0] > fast:
+        raise fail(f"the head was already moving at frame {a}, the first one seen after them")
+    if b < n and v[-1] > fast:
+        raise fail(f"the head was still moving at frame {b - 1}, the last one seen before them")
     travel = float(np.linalg.norm(path - path[0], axis=1).max())
     if travel < tool_length:
         if runs:
             raise fail(f"the head moved at most {travel:.0f} px in frames {a}-{b - 1} where it was seen, "
                        f"less than the tool's length ({tool_length:.0f} px): the swing was not seen")
         return Swing(a, b - 1, (a, b), "no swing: the head moves less than the tool's length; all frames kept")
-    v = speed(path, fps)
     moving = np.flatnonzero(v > MOVING_FRACTION * v.max())
     start, strike = a + int(moving[0]), a + int(moving[-1])
-    if a > 0 and start == a:
-        raise fail(f"the head was already moving at frame {a}, the first one seen after them")
-    if b < n and strike == b - 1:
-        raise fail(f"the head was still moving at frame {b - 1}, the last one seen before them")
     why = (f"wind-up starts at frame {start} and the strike lands at frame {strike}: the first and last "
            f"frames where the head moves faster than {100 * MOVING_FRACTION:g} % of its peak "
            f"({v.max():.0f} px/s)")
