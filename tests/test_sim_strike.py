@@ -3,23 +3,21 @@
 import numpy as np
 
 from hmamp.sim.env import EnvConfig, HammerEnv
-from hmamp.sim.scene import BLOCK_HALF, TABLE_Z
 from hmamp.sim.scripted import scripted_strike_actions
 
 
-def run_strike(aim_offset=None, **cfg):
-    env = HammerEnv(EnvConfig(num_envs=2, threads=2, randomize=False, obs_noise=False, **cfg), seed=0)
+def run_strike(aim_offset=None):
+    env = HammerEnv(EnvConfig(num_envs=2, threads=2, randomize=False, obs_noise=False), seed=0)
     env.reset(nail_xy=np.array([[0.6, 0.0], [0.52, 0.12]]))
     actions = scripted_strike_actions(env, speed=0.3, aim_offset=aim_offset)
     res = {"success": np.zeros(2, bool), "failure": np.zeros(2, bool), "peak": np.zeros(2), "depth": np.zeros(2),
            "impulse": np.zeros((2, 3)), "vmax_ratio": np.zeros(2), "force_reward": np.zeros(2),
-           "contacts": {k: np.zeros(2, bool) for k in ("self", "table", "block")}, "lowest": np.full(2, np.inf)}
+           "contacts": {k: np.zeros(2, bool) for k in ("self", "table", "block")}}
     done = np.zeros(2, bool)
     for a in actions:
         _, _, term, trunc, info = env.step(a)
         live = ~done
         s = info["signals"]
-        res["lowest"][live] = np.minimum(res["lowest"][live], s["head_pos"][live, 2])
         res["peak"][live] = np.maximum(res["peak"][live], s["peak_force"][live])
         res["depth"][live] = np.maximum(res["depth"][live], s["nail_depth"][live])
         res["impulse"][live] += s["impulse"][live]
@@ -52,12 +50,3 @@ def test_strike_onto_table_fails():
     assert r["failure"].all() and not r["success"].any()
     assert r["contacts"]["table"].all() and not r["contacts"]["self"].any()  # the head on the table top
     assert (r["peak"] == 0.0).all()
-
-
-def test_a_miss_on_the_block_fails_unless_told_otherwise():
-    off = np.array([[0.0, 0.035, -0.03], [0.0, -0.035, -0.03]])  # the block's top beside the nail
-    r = run_strike(aim_offset=off)
-    assert r["failure"].all() and r["contacts"]["block"].all() and not r["success"].any()
-    r = run_strike(aim_offset=off, block_contact_fails=False)
-    assert not r["failure"].any() and not r["contacts"]["block"].any() and not r["success"].any()
-    assert (r["lowest"] < TABLE_Z + 2 * BLOCK_HALF[2] + 0.005).all()  # the head came down on the block

@@ -256,7 +256,6 @@ class HammerEnv:
         energy = np.abs(power).sum(axis=(1, 2)) * dt
         peak_qvel = np.abs(qvel[:, :, :7]).max(axis=1)
         contacts = (sens[:, :, self._s_fail] > 0).any(axis=1)  # (N, 3) in FAILURE_CONTACTS order
-        contacts[:, FAILURE_CONTACTS.index("block")] &= cfg.block_contact_fails
         failed_contact = contacts.any(axis=1)
         last = sens[:, -1]
         keypoints = np.stack([last[:, s] for s in self._s_kp], axis=1)

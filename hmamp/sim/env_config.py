@@ -55,9 +55,6 @@ class EnvConfig:
         w_torque: penalty per (N*m)^2, summed over joints.
         w_action_rate: penalty per squared action change.
         w_termination: penalty on a failure.
-        block_contact_fails: a contact of the arm or the hammer with the nail's wooden block
-            ends the episode as a failure (SPEC 5 names robot-robot and robot-table contacts);
-            False: a miss on the block is only a miss, the episode goes on.
         start_pose_fraction: reference state initialisation: this fraction of episodes starts
             in a pose of the table given to :meth:`HammerEnv.set_start_poses`
             (:func:`hmamp.sim.start_poses.motion_start_poses` makes it from the clips).
@@ -103,7 +100,6 @@ class EnvConfig:
     w_torque: float = 0.0
     w_action_rate: float = 0.0
     w_termination: float = 0.0
-    block_contact_fails: bool = True
     start_pose_fraction: float = 0.0
     start_pose_velocity: bool = False
     start_pose_pitch: str = "clip"
