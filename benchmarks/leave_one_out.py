@@ -110,7 +110,7 @@ def summary_row(doc: dict) -> dict:
     reached = next((e for e in evals if tts.skilled(e, b, doc["baseline_floor_m"])), None)
     last = evals[-1]
     return {"minutes": reached["train_minutes"] if reached else None, "env_steps": reached["env_steps"] if reached else None,
-            "last": last, "max_swing": max(e["swing"] for e in evals), "max_success": max(e["success"] for e in evals)}
+            "last": last, "max_swing": max(e["swing"] for e in evals)}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -16,6 +16,7 @@ from hmamp.errors import UserError
 from hmamp.motion.clip import FEATURE_ROLE_INDEX, ROLES, load_clip
 from hmamp.motion.features import amp_features
 from hmamp.motion.retarget import GEN3_PIVOT_HEIGHT, GEN3_UPPER_ARM, action_span, direct_mapping, point_speed
+from hmamp.motion.pick import fmt_points
 from hmamp.motion.synthetic_video import HARD_VIDEO, keypoint_paths, render_video
 from hmamp.motion.tracking import TrackerParams, fill_gaps, lost_runs, track_frames
 from hmamp.motion.video import (
@@ -27,10 +28,6 @@ from hmamp.motion.video import (
 )
 
 OCCLUDED = tuple(range(30, 33))  # 3 frames: a short gap, interpolated
-
-
-def fmt(points: np.ndarray) -> str:
-    return ";".join(f"{x:.2f},{y:.2f}" for x, y in points)
 
 
 @pytest.fixture(scope="module")
@@ -84,8 +81,8 @@ def test_hard_video_clip_keeps_the_tool_angle(videos, tmp_path, capsys):
     stays within 3 degrees of the truth; the CLI says which points the check refused."""
     v = videos["hard"]
     out, rep = tmp_path / "hard.json", tmp_path / "rep.json"
-    rc = main(["motion", "extract", str(v.path), "--tool-points", fmt(v.keypoints[0, 4:]), "--pose", "points",
-               "--body-points", fmt(v.keypoints[0, :4]), "--out", str(out), "--json", str(rep)])
+    rc = main(["motion", "extract", str(v.path), "--tool-points", fmt_points(v.keypoints[0, 4:]), "--pose", "points",
+               "--body-points", fmt_points(v.keypoints[0, :4]), "--out", str(out), "--json", str(rep)])
     printed = capsys.readouterr().out
     assert rc == 0
     r = json.loads(rep.read_text())
@@ -210,8 +207,8 @@ def test_retargeted_features_match_ground_truth(videos, which):
 def test_extract_cli_end_to_end(videos, tmp_path, capsys):
     v = videos["occluded"]
     out, report, overlay = tmp_path / "clip.json", tmp_path / "report.json", tmp_path / "overlay.mp4"
-    rc = main(["motion", "extract", str(v.path), "--tool-points", fmt(v.keypoints[0, 4:]),
-               "--pose", "points", "--body-points", fmt(v.keypoints[0, :4]), "--out", str(out),
+    rc = main(["motion", "extract", str(v.path), "--tool-points", fmt_points(v.keypoints[0, 4:]),
+               "--pose", "points", "--body-points", fmt_points(v.keypoints[0, :4]), "--out", str(out),
                "--overlay", str(overlay), "--name", "SYNTH_1", "--json", str(report)])
     assert rc == 0, capsys.readouterr().err
     clip = load_clip(out)
@@ -238,7 +235,7 @@ def run_error(argv, capsys) -> str:
 
 def test_cli_errors(videos, tmp_path, capsys):
     v = videos["clean"]
-    tool, body = fmt(v.keypoints[0, 4:]), fmt(v.keypoints[0, :4])
+    tool, body = fmt_points(v.keypoints[0, 4:]), fmt_points(v.keypoints[0, :4])
     ok = ["--tool-points", tool, "--body-points", body, "--out", str(tmp_path / "c.json")]
     garbage = tmp_path / "garbage.mp4"
     garbage.write_text("not a video")
@@ -256,12 +253,12 @@ def test_cli_errors(videos, tmp_path, capsys):
         ["motion", "extract", str(v.path), "--tool-points", "10,10;20,20;a,b;3,3", "--body-points", body], capsys)
     assert "needs --body-points" in run_error(["motion", "extract", str(v.path), "--tool-points", tool], capsys)
     # body points on the bare wall: no person there
-    wall = fmt(np.array([[250, 40], [260, 40], [270, 40], [280, 40]]))
+    wall = fmt_points(np.array([[250, 40], [260, 40], [270, 40], [280, 40]]))
     assert "nothing to track at point 'hip'" in run_error(
         ["motion", "extract", str(v.path), "--tool-points", tool, "--body-points", wall], capsys)
     g = videos["long_gap"]
-    line = run_error(["motion", "extract", str(g.path), "--tool-points", fmt(g.keypoints[0, 4:]),
-                      "--body-points", fmt(g.keypoints[0, :4]), "--out", str(tmp_path / "g.json")], capsys)
+    line = run_error(["motion", "extract", str(g.path), "--tool-points", fmt_points(g.keypoints[0, 4:]),
+                      "--body-points", fmt_points(g.keypoints[0, :4]), "--out", str(tmp_path / "g.json")], capsys)
     assert line.startswith("hmamp: error: the tool was lost in frames 14-25 (")
     assert not (tmp_path / "g.json").exists() and not (tmp_path / "c.json").exists()
 
@@ -278,6 +275,6 @@ def test_video_with_no_person(tmp_path, capsys):
 
 def test_mediapipe_missing_model_file_error(videos, capsys):
     v = videos["clean"]
-    line = run_error(["motion", "extract", str(v.path), "--tool-points", fmt(v.keypoints[0, 4:]),
+    line = run_error(["motion", "extract", str(v.path), "--tool-points", fmt_points(v.keypoints[0, 4:]),
                       "--pose", "mediapipe", "--pose-model", "/nonexistent/pose.task"], capsys)
     assert "pose model file not found" in line and "--pose-model=/nonexistent/pose.task" in line

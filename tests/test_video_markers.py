@@ -16,13 +16,10 @@ from hmamp.motion.clip import load_clip, save_clip
 from hmamp.motion.gaps import frames_text, lost_runs
 from hmamp.motion.marked_video import SWING_S, Filming, render_marked_video
 from hmamp.motion.markers import MarkerTool
+from hmamp.motion.pick import fmt_points
 from hmamp.motion.swing import find_swing
 from hmamp.motion.synthetic_video import Style, keypoint_paths, render_video
 from hmamp.motion.video import PointsPoseDetector, extract, iter_frames
-
-
-def fmt(points: np.ndarray) -> str:
-    return ";".join(f"{x:.2f},{y:.2f}" for x, y in points)
 
 
 @pytest.fixture(scope="module")
@@ -38,8 +35,8 @@ def videos(tmp_path_factory):
 
 
 def extract_args(v, out, *extra) -> list[str]:
-    return ["motion", "extract", str(v.path), "--tool-points", fmt(v.keypoints[0, 4:]), "--body-points",
-            fmt(v.keypoints[0, :4]), "--tool-markers", "DICT_4X4_50", "--out", str(out), *extra]
+    return ["motion", "extract", str(v.path), "--tool-points", fmt_points(v.keypoints[0, 4:]), "--body-points",
+            fmt_points(v.keypoints[0, :4]), "--tool-markers", "DICT_4X4_50", "--out", str(out), *extra]
 
 
 def one_error_line(capsys) -> str:
@@ -139,8 +136,8 @@ def test_markerless_tracker_that_loses_the_swing_refuses(tmp_path, capsys):
                      style=Style(markers="checker", blur=6, exposure=0.5))
     out, rep = tmp_path / "c.json", tmp_path / "r.json"
     for extra in ((), ("--no-crop",)):
-        rc = main(["motion", "extract", str(v.path), "--tool-points", fmt(v.keypoints[0, 4:]), "--body-points",
-                   fmt(v.keypoints[0, :4]), "--out", str(out), "--json", str(rep), *extra])
+        rc = main(["motion", "extract", str(v.path), "--tool-points", fmt_points(v.keypoints[0, 4:]), "--body-points",
+                   fmt_points(v.keypoints[0, :4]), "--out", str(out), "--json", str(rep), *extra])
         assert rc == 2
         line = one_error_line(capsys)
         assert line.startswith("hmamp: error: the tool was lost in frames ") and "29 (" in line, line

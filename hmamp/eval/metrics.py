@@ -281,7 +281,7 @@ def trial_metrics(
         peak_force=float(np.max(signals["peak_force"][blow_span[0]:blow_span[1]])) if blow_span else 0.0,
         impact_duration=_blow_time(signals, "impact_time", blow_span),
         contact_duration=_blow_time(signals, "contact_time", blow_span),
-        impact_momentum=HEAD_MASS * _at(signals, "impact_speed", at_contact),
+        impact_momentum=HEAD_MASS * speed,
         struck_mass=impact / speed if speed > 0 else float("nan"),
         depth_per_blow=depth_driven(depth, blow_span),
         arm_energy_positive=positive,

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 from pathlib import Path
 
 from hmamp.errors import UserError
@@ -82,13 +83,18 @@ def register(gsub: argparse._SubParsersAction) -> None:
     q.set_defaults(func=run_pick)
 
 
-def run_markers(args: argparse.Namespace) -> int:
+def needs_opencv(module: str, what: str, where: str):
+    """Import ``module`` (which imports OpenCV); without OpenCV a one-line user error naming ``what``."""
     try:
-        from hmamp.motion.markers import write_sheet
+        return importlib.import_module(module)
     except ImportError as e:
         if e.name != "cv2":
             raise
-        raise UserError("markers need OpenCV: pip install 'hmamp[video]'", "hmamp motion markers") from None
+        raise UserError(f"{what} needs OpenCV: pip install 'hmamp[video]'", where) from None
+
+
+def run_markers(args: argparse.Namespace) -> int:
+    write_sheet = needs_opencv("hmamp.motion.markers", "the marker sheet", "hmamp motion markers").write_sheet
 
     files = write_sheet(args.out, args.dict, args.ids, args.size)
     print(f"wrote {' and '.join(map(str, files))}: {args.dict} ids {' '.join(map(str, args.ids))}, "
@@ -97,12 +103,7 @@ def run_markers(args: argparse.Namespace) -> int:
 
 
 def run_pick(args: argparse.Namespace) -> int:
-    try:
-        from hmamp.motion import pick
-    except ImportError as e:
-        if e.name != "cv2":
-            raise
-        raise UserError("picking points needs OpenCV: pip install 'hmamp[video]'", "hmamp motion pick") from None
+    pick = needs_opencv("hmamp.motion.pick", "picking points", "hmamp motion pick")
     if not 0 <= args.port <= 65535:
         raise UserError(f"must be 0-65535, got {args.port}", "--port")
     save = Path(args.save) if args.save else Path(f"{Path(args.video).stem}_extract.sh")
@@ -124,12 +125,7 @@ def run_pick(args: argparse.Namespace) -> int:
 
 
 def run_extract(args: argparse.Namespace) -> int:
-    try:
-        from hmamp.motion import video as vid
-    except ImportError as e:
-        if e.name != "cv2":
-            raise
-        raise UserError("video extraction needs OpenCV: pip install 'hmamp[video]'", "hmamp motion extract") from None
+    vid = needs_opencv("hmamp.motion.video", "video extraction", "hmamp motion extract")
     from hmamp.fileio import write_json
     from hmamp.motion.clip import save_clip
 

@@ -27,9 +27,9 @@ from hmamp.sim.env import EnvConfig, HammerEnv
 
 
 def bench_env(num_envs: int, seconds: float, threads: int = 0, seed: int = 0, progress: bool = True,
-              backend: str = "cpu", action_mode: str = "absolute") -> dict:
+              backend: str = "cpu") -> dict:
     t_start = time.perf_counter()
-    env = HammerEnv(EnvConfig(num_envs=num_envs, threads=threads, backend=backend, action_mode=action_mode), seed=seed)
+    env = HammerEnv(EnvConfig(num_envs=num_envs, threads=threads, backend=backend), seed=seed)
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1, 1, (64, num_envs, env.action_dim)).astype(np.float32)
     for k in range(5):

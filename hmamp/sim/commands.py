@@ -80,7 +80,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--envs", type=_positive(int), default=256, help="environments (default 256, the prior preset's)")
     b.add_argument("--action-mode", choices=("absolute", "cartesian"), default="cartesian",
                    help="the env's action mapping (default cartesian, the presets')")
-    b.add_argument("--seconds", type=_positive(float), default=20.0, help="total measuring time (half each)")
+    b.add_argument("--seconds", type=_positive(float), default=20.0, help="total measuring time (warp: half on each backend)")
     b.add_argument("--threads", type=int, default=0, help="0: one per CPU core")
     b.add_argument("--backend", choices=("cpu", "warp"), default="cpu",
                    help="cpu: the env beside raw mujoco.rollout; warp: the env on MuJoCo Warp beside the CPU backend")
