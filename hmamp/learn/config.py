@@ -50,11 +50,7 @@ class PPOConfig:
             per reward, goal and style; their advantages standardised each and mixed
             ``(1 - style_share) * goal + style_share * style`` (:mod:`hmamp.learn.ppo`). Ignored
             without a style reward (``style_weight = 0``), so a style-0 control changes nothing else.
-            The ``prior`` preset's 0.375 (docs/EXPERIMENTS.md, 2026-12-20): runs with knocks and
-            backswing >= 95 % at one look, trained on four clips and measured against the fifth,
-            seven seeds of eight (three of three on seeds not tuned on), against none of three
-            with 0; 0.5 two of three. On all five clips 0 had three of three (seeds 1-3), 0.375
-            three of five (seeds 1-5).
+            The ``prior`` preset's 0.375 and the shares tried: docs/EXPERIMENTS.md.
     """
 
     actor_hidden_dims: tuple[int, ...] = (512, 256, 128)
@@ -324,13 +320,11 @@ def _get(cfg: object, dotted: str) -> object:
     return cfg
 
 
-# How an actor without the clone explores: the cpu preset's std 0.1 and actor rate 2e-5 are set to
-# fine-tune a clone of the clips; an actor that starts from random weights needs a wider search and
-# larger steps to find the nail at all (docs/EXPERIMENTS.md, 2026-12).
+# How an actor without the clone explores: a clone's small std and actor rate are set to fine-tune
+# a clone of the clips; an actor that starts from random weights needs a wider search, larger
+# steps and more iterations to find the nail at all (the figures: docs/EXPERIMENTS.md).
 SCRATCH_INIT_STD = 0.5
 SCRATCH_LEARNING_RATE = 5e-4
-# ... and needs more iterations: about the ones it made in the time-to-skill benchmark's 10
-# training minutes on one core (1,088-1,140, three seeds), where it knocked in 92-100 % of the trials.
 SCRATCH_ITERATIONS = 1100
 
 

@@ -81,37 +81,23 @@ def prior() -> TrainConfig:
     * 256 envs, and a discriminator held short of saturation (``amp.max_margin = 1.3``: a
       discriminator step is skipped while its batch already tells clips from policy by more);
     * a value head per reward, goal and style, their advantages mixed 5 : 3
-      (``ppo.style_share = 0.375``): with one critic of the summed reward the wind-up went as
-      the knock came on every held-out seed;
+      (``ppo.style_share = 0.375``);
     * looks every 50 iterations keep the best checkpoint (``look``, :mod:`hmamp.eval.looks`):
       a run meets the knock and the wind-up together and may trade the wind-up away after.
 
-    Measured (docs/EXPERIMENTS.md, 2026-12-20), trained on four published clips and measured
-    against the fifth, 100 fresh nails from the home pose, the look ``hmamp train`` would keep: on
-    seeds 11, 12, 13 (no setting was tried on them) knocks 100 / 100 / 97 %, backswing 100 / 100
-    / 99 %, the head path above its floor (``hmamp.eval.metrics.frechet_floor``) 0.33x / 0.18x /
-    0.02x RL-noAMP's, the arm-angle Frechet below RL-noAMP's and DPPCP's; knocks and backswing
-    >= 95 % together came at 5.9-9.2 M env steps. Held out, six seeds of eight met all of it
-    (seed 6's head path 0.52x, seed 9 without the knock in 9.3 M env steps); with one critic
-    (``style_share = 0``) none of three. On all five clips three seeds of five had both (one
-    critic: three of three on seeds 1-3). The style-0 control never winds up. What limits it
-    (docs/EXPERIMENTS.md): the discriminator always tells the Gen3's arm from the person's,
-    and once the arm knocks only the style pays for a wind-up that the distance term charges. A
-    stronger style, a style paid relative to its mean or at the knock, a gradient penalty of
-    100, a slower discriminator, starts at the clip's phase, features without the arm, the clips
-    replayed on the Gen3's own arm, a decayed output layer, the distance term from the beat on, a
-    force term uncapped and a style share of 0.5 measured no better (2026-12-16 to 2026-12-20).
+    What each choice measured, the share of seeds that reach the skill and the options that
+    measured no better: docs/EXPERIMENTS.md.
     """
-    # 1600 iterations (9.8 M env steps): past the 5.9-9.2 M env steps the skill took held out
+    # 1600 iterations (9.8 M env steps): past where the held-out runs met the skill (docs/EXPERIMENTS.md)
     cfg = TrainConfig(num_iterations=1600, env=EnvConfig(
         num_envs=256, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE, action_mode="cartesian",
         force_budget_steps=150, strike_after_steps=75, start_pose_fraction=0.5, start_pose_velocity=True))
     cfg.motion.features, cfg.motion.history, cfg.motion.time_scale = "all", 10, 5.0
-    # w_gp 10 and lr 1e-4 saturated the discriminator within 300 iterations (docs/EXPERIMENTS.md)
+    # a weaker penalty and a faster discriminator saturated it early (docs/EXPERIMENTS.md)
     cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 40.0, 2e-5, 1
     cfg.amp.max_margin = 1.3
     cfg.look.every = 50
-    # the latest first look with knocks and wind-up >= 95 % of the held-out runs that had one (seed 12)
+    # where the last of the measured held-out runs that met the skill first had it (docs/EXPERIMENTS.md)
     cfg.look.warn_after_steps = 9_200_000
     cfg.style_weight, cfg.style_payout = 2.0, "beat"
     cfg.ppo.init_std, cfg.ppo.noise_correlation, cfg.ppo.learning_rate = 0.5, 0.9, 5e-4

@@ -22,7 +22,7 @@ class HeadJacobian:
     The arm's forward kinematics for all N poses at once in NumPy, from the compiled model's body
     offsets and hinge axes (the chain from the world to the site's body), then the hinge columns
     ``axis x (site - anchor)`` and ``axis``: what ``mj_jacSite`` gives (a test compares them), without
-    a Python loop over the envs (one MuJoCo call per env was 6 % of an env step at 256 envs).
+    a Python loop of MuJoCo calls over the envs.
     """
 
     def __init__(self, model: mujoco.MjModel, site: str = "head") -> None:
