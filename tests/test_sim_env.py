@@ -61,7 +61,7 @@ def test_speed_limits_random_and_bang_bang():
         worst = np.maximum(worst, (info["signals"]["peak_qvel"][ok] / env.velocity_limit).max(axis=0))
     assert worst.max() <= 1.05, worst
     # the same actions without limits go far beyond them: the test can fail
-    env = make(n, speed_limits=False)
+    env = make(n, arm="unlimited")
     fast = 0.0
     for t in range(20):
         _, _, _, _, info = env.step(rng.choice([-1.0, 1.0], (n, 7)).astype(np.float32))

@@ -7,7 +7,8 @@ short pause, then a minimum-jerk down-stroke aimed ``overshoot`` below the nail 
 face is still moving when it meets the nail.  Differential inverse kinematics (damped least
 squares on ``mj_jacSite``, position and the full orientation: face down, hammer turned into the
 strike plane; nullspace pulled toward the home pose) turns the path into joint angles on a
-private ``MjData``.  Each segment is timed as fast as the Gen3's joint speed limits allow, and
+private ``MjData``.  Each segment is timed as fast as the arm's joint speed limits allow (on the
+``unlimited`` arm only its own minimum durations time it), and
 the known delays of the environment's joint controller are planned out (:func:`joint_targets`).
 The targets go out as actions (``HammerEnv.actions_for``, either joint mapping) through the same
 ``HammerEnv.step`` (same PD, torque and speed limits) as the learned policies.
@@ -179,19 +180,21 @@ def joint_schedule(segments: list[Segment], pause: float, t: np.ndarray) -> np.n
     return q
 
 
-def joint_targets(segments: list[Segment], pause: float, dt: float, steps: int, lag: np.ndarray) -> np.ndarray:
+def joint_targets(segments: list[Segment], pause: float, dt: float, steps: int, lag: np.ndarray,
+                  acceleration_limit: np.ndarray = gen3.ACCELERATION_LIMIT) -> np.ndarray:
     """The joint targets ``(steps, 7)`` to send so that the joints follow the plan.
 
     Two known delays of the environment's controller are undone (its control law, not a model
     fit): the servo trails its set point by ``lag`` s (``kd/kp``), so the set point is planned
     ``lag`` ahead; and the set point's rate limiter moves toward each target at no more than
     ``sqrt(2 a_max |q_target - q_ref|)`` (to be able to stop there), so a target for speed ``v``
-    is placed ``max(v dt, v^2 / (2 a_max))`` ahead of the set point.
+    is placed ``max(v dt, v^2 / (2 a_max))`` ahead of the set point (``v dt`` where the arm has
+    no limit, ``acceleration_limit`` inf).
     """
     t = np.arange(steps + 1) * dt
     ref = np.stack([joint_schedule(segments, pause, t + lag[j])[:, j] for j in range(7)], axis=1)
     v = np.diff(ref, axis=0) / dt
-    lead = np.maximum(np.abs(v) * dt, v**2 / (2.0 * gen3.ACCELERATION_LIMIT))
+    lead = np.maximum(np.abs(v) * dt, v**2 / (2.0 * acceleration_limit))
     return ref[:-1] + np.sign(v) * lead
 
 
@@ -230,9 +233,10 @@ class DPPCPController:
             self.step_count = np.zeros(n, dtype=np.int64)
         ids = np.arange(n) if env_ids is None else np.asarray(env_ids)
         targets = env.targets()
+        speed, accel = (gen3.VELOCITY_LIMIT, gen3.ACCELERATION_LIMIT) if env.limited else (np.full(7, np.inf),) * 2
         for i in ids:
-            segments = plan(self._ik, targets[i], self.cfg, gen3.VELOCITY_LIMIT)
-            self.q_plan[i] = joint_targets(segments, self.cfg.pause, env.cfg.control_dt, steps, self._lag)
+            segments = plan(self._ik, targets[i], self.cfg, speed)
+            self.q_plan[i] = joint_targets(segments, self.cfg.pause, env.cfg.control_dt, steps, self._lag, accel)
             self.strike_start[i] = segments[0].duration + self.cfg.pause
             self.step_count[i] = 0
 

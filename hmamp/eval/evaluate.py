@@ -165,23 +165,29 @@ def make_controller(method: str, env_obs_layout, run: str | None = None, policy:
 ACTION_SETTINGS = ("action_mode", "action_scale", "action_clip", "head_speed", "turn_rate", "null_gain")
 
 
-def with_policy_actions(env_cfg, controller):
-    """``env_cfg`` with the action mapping a learned policy was trained with (from its saved
-    training config): a policy's actions mean nothing under another mapping."""
+def with_policy_actions(env_cfg, controller, arm: str | None = None):
+    """``env_cfg`` with the arm and the action mapping a learned policy was trained with (from its
+    saved training config): a policy's actions mean nothing under another mapping or on another
+    arm. ``arm`` (``EnvConfig.arm``) is the arm asked for; a policy trained on another is refused.
+    A planner (no saved config) runs on ``arm``, the Gen3 when it is None."""
     policy = getattr(controller, "policy", None)
     trained = (getattr(policy, "config", None) or {}).get("env") or {}
     changes = {k: trained[k] for k in ACTION_SETTINGS if k in trained}
-    return dataclasses.replace(env_cfg, **changes) if changes else env_cfg
+    trained_arm = trained.get("arm", "gen3") if policy is not None else None
+    if arm is not None and trained_arm is not None and arm != trained_arm:
+        raise UserError(f"the policy was trained on the {trained_arm} arm, not {arm}", "--arm")
+    changes["arm"] = arm or trained_arm or "gen3"
+    return dataclasses.replace(env_cfg, **changes)
 
 
-def setup_controller(method: str, env_cfg, run: str | None = None, policy: str | None = None):
+def setup_controller(method: str, env_cfg, run: str | None = None, policy: str | None = None, arm: str | None = None):
     """``(controller, source, env_cfg)``: :func:`make_controller`, with ``env_cfg`` given the
     learned policy's action mapping and the policy refused if its observation layout differs."""
     from hmamp.learn.checkpoint import check_layout
     from hmamp.sim.env import HammerEnv
 
     controller, source = make_controller(method, None, run, policy)
-    env_cfg = with_policy_actions(env_cfg, controller)
+    env_cfg = with_policy_actions(env_cfg, controller, arm)
     if isinstance(controller, PolicyController):
         layout = HammerEnv(dataclasses.replace(env_cfg, num_envs=1)).obs_layout
         check_layout(controller.policy.obs_layout, layout, source)
@@ -359,7 +365,7 @@ def format_table(summaries: dict[str, dict[str, dict[str, float]]]) -> str:
 
 def env_summary(env_cfg) -> dict[str, Any]:
     """The evaluation environment's settings that matter for reading the numbers."""
-    keys = ("num_envs", "episode_steps", "control_dt", "timestep", "speed_limits", "randomize", "obs_noise") + ACTION_SETTINGS
+    keys = ("num_envs", "episode_steps", "control_dt", "timestep", "arm", "randomize", "obs_noise") + ACTION_SETTINGS
     return {k: getattr(env_cfg, k) for k in keys if hasattr(env_cfg, k)}
 
 

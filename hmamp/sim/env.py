@@ -8,8 +8,9 @@ joint velocities of :mod:`hmamp.sim.task_space`. A joint PD servo in MuJoCo
 (``kp*(q_ref - q) - kd*qd``, gravity compensation added, total clamped to 39/9 N*m) runs at every
 0.002 s substep; the policy acts at 50 Hz (10 substeps).
 
-Speed limits (on by default; ``speed_limits=False`` gives the authors' unlimited simulation,
-where ``q_ref = q_des`` jumps at every control step):
+Speed limits (``arm="gen3"``, the default; ``arm="unlimited"`` gives the authors' simulated arm,
+no speed limits and torques up to their gears, where in absolute mode ``q_ref = q_des`` jumps
+at every control step and in cartesian mode ``q_ref`` moves at the commanded joint velocities):
 
 1. A rate-limited reference. Per control step ``q_ref`` moves toward ``q_des`` with a velocity
    ``|v| <= vmax`` (1.3963 rad/s joints 1-4, 1.2218 rad/s 5-7) and an acceleration
@@ -47,7 +48,7 @@ import numpy as np
 
 from hmamp.errors import UserError
 from hmamp.sim import gen3
-from hmamp.sim.env_config import EnvConfig, check_config
+from hmamp.sim.env_config import EnvConfig, check_config, speed_limited
 from hmamp.sim.backend import MujocoBackend, PhysicsBackend
 from hmamp.sim.blows import BLOW_WINDOW, CONTACT_FORCE, Blows  # noqa: F401  (re-exported)
 from hmamp.sim.reference import at_velocity, scaled_into_limits, toward_target
@@ -80,6 +81,11 @@ class HammerEnv:
         self.nsub = int(round(nsub))
         model = load_model()
         model.opt.timestep = cfg.timestep
+        self.limited = speed_limited(cfg)
+        if not self.limited:
+            torque = np.column_stack([-gen3.UNLIMITED_TORQUE, gen3.UNLIMITED_TORQUE])
+            model.jnt_actfrcrange[:7] = torque
+            model.actuator_forcerange[:7] = torque
         self.model = model
         self.num_envs = n = cfg.num_envs
         self.backend = backend or make_backend(cfg, model)
@@ -119,7 +125,7 @@ class HammerEnv:
 
         self.rng = np.random.default_rng(seed)
         self._ctrl = np.zeros((n, model.nu))
-        self._ctrl[:, 7:] = 1.0 if cfg.speed_limits else 0.0  # brake + governor switch
+        self._ctrl[:, 7:] = 1.0 if self.limited else 0.0  # brake + governor switch
         self._q_ref = np.tile(self._home, (n, 1))
         self._v_ref = np.zeros((n, 7))
         self._prev_action = np.zeros((n, self.action_dim), np.float32)
@@ -182,7 +188,7 @@ class HammerEnv:
 
     def _within_speed_limits(self, qd: np.ndarray) -> np.ndarray:
         """Joint velocities ``qd (k, 7)`` rad/s scaled down, each row as a whole, to the speed limits."""
-        return scaled_into_limits(qd, self._vmax) if self.cfg.speed_limits else qd
+        return scaled_into_limits(qd, self._vmax) if self.limited else qd
 
     def set_start_poses(self, start_poses) -> None:
         """Use ``start_poses`` (:class:`hmamp.sim.start_poses.StartPoses`) for the fraction
@@ -204,7 +210,7 @@ class HammerEnv:
     def _reference(self, q_des: np.ndarray) -> None:
         """Move q_ref toward q_des within the speed and acceleration limits (one control step)."""
         dt = self.cfg.control_dt
-        if not self.cfg.speed_limits:
+        if not self.limited:
             self._v_ref[:] = (q_des - self._q_ref) / dt
             self._q_ref[:] = q_des
             return
@@ -214,7 +220,7 @@ class HammerEnv:
         """Move q_ref at joint velocities ``qd`` (N, 7) rad/s for one control step
         (:func:`hmamp.sim.reference.at_velocity`)."""
         self._q_ref[:], self._v_ref[:] = at_velocity(qd, self._q_ref, self._v_ref, self._vmax, self._amax,
-                                                     self.cfg.control_dt, self._q_lo, self._q_hi, self.cfg.speed_limits)
+                                                     self.cfg.control_dt, self._q_lo, self._q_hi, self.limited)
 
     def actions_for(self, q_target: np.ndarray) -> np.ndarray:
         """The actions (N, 7) whose joint targets are ``q_target`` (N, 7) rad this step: the
@@ -235,7 +241,7 @@ class HammerEnv:
         else:
             q_des = self._home + cfg.action_scale * a_clip
             self._reference(np.clip(q_des, self._q_lo, self._q_hi))
-        if cfg.speed_limits:
+        if self.limited or cfg.action_mode == "cartesian":
             # The servo set point integrates v_ref in MuJoCo; leading it by kd/kp*v_ref makes the
             # PD kp*(q_ref - q) + kd*(v_ref - qd): velocity feedforward without a second actuator.
             lead = (self._kd / self._kp) * self._v_ref

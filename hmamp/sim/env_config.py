@@ -7,6 +7,9 @@ from dataclasses import dataclass
 from hmamp.errors import UserError
 
 
+ARMS = ("gen3", "unlimited")  # EnvConfig.arm
+
+
 @dataclass
 class EnvConfig:
     """Environment settings (SI units). Saved with every training run.
@@ -17,7 +20,10 @@ class EnvConfig:
         control_dt: s, the policy's period (50 Hz).
         timestep: s, physics substep (contact figures depend on it).
         gains: "tracking" (stiff, well damped, the default) or "paper" (the authors' soft gains).
-        speed_limits: the Gen3's joint speed and acceleration limits (module docstring).
+        arm: "gen3" (the real arm: Kinova's joint speed, acceleration and torque limits, 39/9
+            N*m) or "unlimited" (the authors' simulated arm, their ``kinova_hammer_isaacsim.xml``:
+            no speed or acceleration limits, joint torques up to their actuator gears, 100/80/70/20
+            N*m; :data:`hmamp.sim.gen3.UNLIMITED_TORQUE`).
         randomize: friction of hammer head and nail, PD gain scale, per episode.
         friction_range: the friction range.
         gain_scale_range: the PD gain scale range.
@@ -73,7 +79,7 @@ class EnvConfig:
     control_dt: float = 0.02
     timestep: float = 0.002
     gains: str = "tracking"
-    speed_limits: bool = True
+    arm: str = "gen3"
     randomize: bool = True
     friction_range: tuple[float, float] = (0.5, 1.25)
     gain_scale_range: tuple[float, float] = (0.9, 1.1)
@@ -116,6 +122,7 @@ def check_config(cfg: EnvConfig) -> EnvConfig:
         (cfg.timestep > 0 and abs(nsub - round(nsub)) <= 1e-6 and round(nsub) >= 1, "env.control_dt",
          f"must be a whole multiple of env.timestep ({cfg.timestep})"),
         (cfg.gains in ("tracking", "paper"), "env.gains", "must be 'tracking' or 'paper'"),
+        (cfg.arm in ARMS, "env.arm", f"must be one of {', '.join(ARMS)}"),
         (cfg.action_mode in ("absolute", "cartesian"), "env.action_mode", "must be 'absolute' or 'cartesian'"),
         (cfg.head_speed > 0 and cfg.turn_rate > 0, "env.head_speed", "head_speed and turn_rate must be > 0"),
         (cfg.null_gain >= 0, "env.null_gain", "must be >= 0 (1/s)"),
@@ -132,3 +139,8 @@ def check_config(cfg: EnvConfig) -> EnvConfig:
         if not ok:
             raise UserError(f"{what}, got {getattr(cfg, where.split('.')[1])!r}", where)
     return cfg
+
+
+def speed_limited(cfg: EnvConfig) -> bool:
+    """Whether the arm of ``cfg`` is held to the Gen3's joint speed and acceleration limits."""
+    return cfg.arm == "gen3"

@@ -44,6 +44,9 @@ FLANGE_RPY = (3.14159265358979, 0.0, 0.0)
 
 JOINT_NAMES = tuple(j.name for j in JOINTS)
 TORQUE_LIMIT = np.array([j.effort for j in JOINTS])  # N*m
+# The authors' simulated arm (kinova_hammer_isaacsim.xml): motor gears 100/80/70/20, the torque
+# Isaac Gym allows their motors, and no joint velocity limit (EnvConfig.arm = "unlimited").
+UNLIMITED_TORQUE = np.array([100.0, 100.0, 100.0, 100.0, 80.0, 70.0, 20.0])  # N*m
 # Kinova's motion-planning limits (ros2_kortex MoveIt configuration).
 VELOCITY_LIMIT = np.array([1.3963, 1.3963, 1.3963, 1.3963, 1.2218, 1.2218, 1.2218])  # rad/s
 ACCELERATION_LIMIT = np.full(7, 8.6)  # rad/s^2

@@ -4,7 +4,7 @@ env:
   control_dt: 0.02
   timestep: 0.002
   gains: tracking
-  speed_limits: true
+  arm: gen3
   randomize: true
   friction_range:
   - 0.5
