@@ -7,7 +7,7 @@ velocities and accelerations from Kinova's ros2_kortex motion-planning limits).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -61,9 +61,6 @@ class SafetyLimits:
         return cls(dt=float(meta["control"]["dt_s"]), q_lo=lo, q_hi=hi, v_max=velocity_fraction * np.asarray(lim["velocity"], float),
                    a_max=np.asarray(lim["acceleration"], float), tau_max=np.asarray(lim["torque"], float),
                    table_z=float(meta["scene"]["table_z_m"]), nail=nail, **kw)
-
-    def with_nail(self, nail_xy) -> "SafetyLimits":
-        return replace(self, nail=np.array([float(nail_xy[0]), float(nail_xy[1]), float(self.nail[2])]))
 
     def describe(self) -> dict:
         """The limits as plain data (for traces and the README)."""

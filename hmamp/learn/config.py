@@ -9,7 +9,6 @@ presets (``quick``, ``clone``, ``prior``, ``paper``) are in :mod:`hmamp.learn.pr
 from __future__ import annotations
 
 import copy
-import dataclasses
 from dataclasses import dataclass, field
 
 from hmamp.errors import UserError
@@ -345,7 +344,3 @@ def rl_noamp(cfg: TrainConfig) -> TrainConfig:
         out.num_iterations = max(cfg.num_iterations, SCRATCH_ITERATIONS)
     return out
 
-
-def replace_env(cfg: TrainConfig, **changes: object) -> TrainConfig:
-    """A copy of ``cfg`` with some ``EnvConfig`` fields changed."""
-    return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, **changes))

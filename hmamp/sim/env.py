@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from hmamp.errors import UserError
+from hmamp.motion.features import FEATURE_ROLES
 from hmamp.sim import gen3
 from hmamp.sim.env_config import EnvConfig, check_config, speed_limited
 from hmamp.sim.backend import MujocoBackend, PhysicsBackend
@@ -60,7 +61,7 @@ NAIL_HEAD_Z = TABLE_Z + 2 * BLOCK_HALF[2] + NAIL_PROTRUSION  # nail head height 
 
 REFERENCE_SPEED_FRACTION = 0.95  # the reference keeps 5 % below the limit: tracking overshoot room
 FAILURE_CONTACTS = ("self", "table", "block")  # the arm on its base; arm or hammer on the table; on the nail block
-KEYPOINT_ROLES = ("pivot", "elbow", "wrist", "grasp", "handle", "mid", "head")
+KEYPOINT_ROLES = FEATURE_ROLES  # the keypoint sites, in the order the features read them
 
 
 def make_backend(cfg: EnvConfig, model) -> PhysicsBackend:
@@ -134,7 +135,6 @@ class HammerEnv:
         self._return = np.zeros(n)
         self._nail_xy = np.zeros((n, 2))
         self.start_poses = None  # a hmamp.sim.start_poses.StartPoses, see set_start_poses
-        self._obs_noise_q = np.zeros((n, 7))
         self.reset()
 
     # -- reset ------------------------------------------------------------------------------
