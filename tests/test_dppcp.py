@@ -35,8 +35,9 @@ def test_ik_follows_the_path_with_the_face_down_and_within_speed_limits(model):
     assert segments[1].p1[2] < target[2]
 
 
-def test_dppcp_knocks_the_nail_on_random_placements():
-    cfg = EnvConfig(num_envs=20)
+@pytest.mark.parametrize("arm", ["gen3", "unlimited"])
+def test_dppcp_knocks_the_nail_on_random_placements(arm):
+    cfg = EnvConfig(num_envs=20, arm=arm)
     placements = nail_placements(cfg, 20, seed=123)
     trials = run_trials(DPPCPController(), cfg, placements, seed=123, human_paths=[], show_progress=False)
     hits = np.mean([t.metrics.success for t in trials])

@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from hmamp.cli import main
+from hmamp.errors import UserError
 from hmamp.eval.evaluate import mean_ci, nail_placements
 from hmamp.sim.env import EnvConfig
 
@@ -204,7 +205,26 @@ def test_a_policy_is_evaluated_with_the_action_mapping_it_was_trained_with(tmp_p
                   [8], "elu", 7, config={"env": {"action_mode": "cartesian", "head_speed": 0.7}})
     controller = PolicyController(load_policy_file(tmp_path / "p.pt", OBS_LAYOUT))
     cfg = with_policy_actions(EnvConfig(num_envs=3), controller)
-    assert (cfg.action_mode, cfg.head_speed, cfg.num_envs) == ("cartesian", 0.7, 3)
+    assert (cfg.action_mode, cfg.head_speed, cfg.num_envs, cfg.arm) == ("cartesian", 0.7, 3, "gen3")
+
+
+def test_a_policy_runs_on_the_arm_it_was_trained_on_and_no_other(tmp_path):
+    from rsl_rl.modules import MLP
+
+    from hmamp.eval.evaluate import PolicyController, load_policy_file, with_policy_actions
+    from hmamp.learn.policy import export_policy
+    from hmamp.sim.env import OBS_LAYOUT
+
+    dim = sum(s for _, s in OBS_LAYOUT)
+    export_policy(tmp_path / "p.pt", MLP(dim, 7, [8], "elu"), torch.zeros(dim), torch.ones(dim), 1e-2, OBS_LAYOUT,
+                  [8], "elu", 7, config={"env": {"arm": "unlimited"}})
+    controller = PolicyController(load_policy_file(tmp_path / "p.pt", OBS_LAYOUT))
+    assert with_policy_actions(EnvConfig(), controller).arm == "unlimited"
+    assert with_policy_actions(EnvConfig(), controller, "unlimited").arm == "unlimited"
+    with pytest.raises(UserError, match="trained on the unlimited arm"):
+        with_policy_actions(EnvConfig(), controller, "gen3")
+    assert with_policy_actions(EnvConfig(), object(), "unlimited").arm == "unlimited"  # a planner runs on the arm asked for
+    assert with_policy_actions(EnvConfig(), object()).arm == "gen3"
 
 
 def test_the_default_human_from_is_where_the_arm_starts():

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from hmamp.errors import UserError
 from hmamp.sim.env import OBS_LAYOUT, EnvConfig, HammerEnv
 
 
@@ -67,6 +68,18 @@ def test_speed_limits_random_and_bang_bang():
         _, _, _, _, info = env.step(rng.choice([-1.0, 1.0], (n, 7)).astype(np.float32))
         fast = max(fast, float((info["signals"]["peak_qvel"] / env.velocity_limit).max()))
     assert fast > 2.0
+
+
+def test_the_unlimited_arm_has_the_authors_torques_and_no_governor():
+    from hmamp.sim import gen3
+
+    limited, free = make(1), make(1, arm="unlimited")
+    assert np.allclose(limited.model.jnt_actfrcrange[:7, 1], gen3.TORQUE_LIMIT)
+    assert np.allclose(free.model.jnt_actfrcrange[:7, 1], gen3.UNLIMITED_TORQUE)
+    assert np.allclose(free.model.actuator_forcerange[:7, 1], gen3.UNLIMITED_TORQUE)
+    assert (free._ctrl[:, 7:] == 0).all() and (limited._ctrl[:, 7:] == 1).all()
+    with pytest.raises(UserError, match="env.arm"):
+        make(1, arm="ur5")
 
 
 def test_reset_places_nail_in_region():

@@ -26,9 +26,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train a policy with AMP + PPO", epilog=EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        description="Train a hammering policy: task reward + human-style reward (AMP), PPO.")
-    p.add_argument("--preset", default=None, choices=["quick", "clone", "prior", "paper"],
+    p.add_argument("--preset", default=None, choices=["quick", "clone", "prior", "prior-unlimited", "paper"],
                    help="starting configuration (default: prior, the clips only through the style reward, "
-                        "as in the paper; clone: the clone accelerator, beyond the paper)")
+                        "as in the paper; prior-unlimited: the same on the authors' arm without speed limits; "
+                        "clone: the clone accelerator, beyond the paper)")
     p.add_argument("--method", choices=["hmamp", "rl-noamp"],
                    help="hmamp (default), or the RL-noAMP baseline: the preset without any use of the clips "
                         "(no style reward, no clone, no reference starts; hmamp.learn.config.rl_noamp)")

@@ -1,5 +1,6 @@
 """The training presets: ``quick`` (smoke tests), ``prior`` (the default: the motion prior alone,
-as in the paper), ``clone`` (the clone accelerator, beyond the paper), ``paper`` (the authors' scale)."""
+as in the paper), ``prior-unlimited`` (the same on the authors' arm without speed limits),
+``clone`` (the clone accelerator, beyond the paper), ``paper`` (the authors' scale)."""
 
 from __future__ import annotations
 
@@ -107,6 +108,17 @@ def prior() -> TrainConfig:
     return cfg
 
 
+def prior_unlimited() -> TrainConfig:
+    """The ``prior`` recipe on the authors' simulated arm (``env.arm = "unlimited"``: no joint speed
+    limits, torques up to their actuator gears), the clips played at their own speed
+    (``motion.time_scale = 1``): the 5x slow-down of ``prior`` only brings the person's swing within
+    the Gen3's speed limits. For Table I as the authors measured it (docs/EXPERIMENTS.md)."""
+    cfg = prior()
+    cfg.env.arm = "unlimited"
+    cfg.motion.time_scale = 1.0
+    return cfg
+
+
 def paper() -> TrainConfig:
     """The authors' settings (SPEC 4-5): 2048 envs, 60,000 iterations, a GPU if there is one."""
     cfg = TrainConfig(env=EnvConfig(num_envs=2048), num_iterations=60_000, save_interval=500, device="auto")
@@ -120,7 +132,7 @@ def paper() -> TrainConfig:
     return cfg
 
 
-PRESETS = {"quick": quick, "clone": clone, "prior": prior, "paper": paper}
+PRESETS = {"quick": quick, "clone": clone, "prior": prior, "prior-unlimited": prior_unlimited, "paper": paper}
 
 
 def preset(name: str) -> TrainConfig:
