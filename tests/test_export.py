@@ -128,3 +128,18 @@ def test_cli_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(e.startswith("hmamp: error: ") for e in err)
     assert list(tmp_path.iterdir()) == [tmp_path / "nope"] or list(tmp_path.iterdir()) == []
+
+
+def test_a_policy_of_the_unlimited_arm_is_not_exported_for_the_gen3(tmp_path, capsys):
+    import shutil
+
+    import torch
+
+    run = tmp_path / "run"
+    shutil.copytree(RUN, run)
+    policy = torch.load(run / "policy.pt", weights_only=True)
+    policy["config"]["env"]["arm"] = "unlimited"
+    torch.save(policy, run / "policy.pt")
+    assert main(["export", str(run), "--out", str(tmp_path / "p.onnx")]) == 2
+    assert "trained on the unlimited arm" in capsys.readouterr().err
+    assert not (tmp_path / "p.onnx").exists()

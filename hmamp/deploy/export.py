@@ -105,6 +105,9 @@ def export(run_dir: str | Path, out: str | Path, n_random: int = 5000, n_recorde
     if out.is_dir():
         raise UserError("is a folder, expected a file path", f"--out {out}")
     trained = load_trained(run_dir)
+    arm = ((trained.config or {}).get("env") or {}).get("arm", "gen3")
+    if arm != "gen3":
+        raise UserError(f"the policy was trained on the {arm} arm, beyond the Gen3's limits; nothing written", str(run_dir))
     model = onnx_bytes(trained)
     obs = np.concatenate([random_observations(trained, n_random, seed), recorded_observations(trained, n_recorded, seed)])
     diff, ratio = parity(model, trained, obs)
