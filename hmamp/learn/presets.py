@@ -120,8 +120,9 @@ def prior_unlimited() -> TrainConfig:
 
 
 def paper() -> TrainConfig:
-    """The authors' settings (SPEC 4-5): 2048 envs, 60,000 iterations, a GPU if there is one."""
-    cfg = TrainConfig(env=EnvConfig(num_envs=2048), num_iterations=60_000, save_interval=500, device="auto")
+    """The authors' settings (SPEC 4-5): 2048 envs, 60,000 iterations, a GPU if there is one, their
+    arm without speed limits (``env.arm = "unlimited"``)."""
+    cfg = TrainConfig(env=EnvConfig(num_envs=2048, arm="unlimited"), num_iterations=60_000, save_interval=500, device="auto")
     cfg.amp.grad_penalty = 10.0
     cfg.amp.replay_size = 1_000_000
     cfg.amp.batch_size = 4096
