@@ -29,10 +29,8 @@ from tensordict import TensorDict
 from hmamp.learn import distributed
 from hmamp.learn.config import CloningConfig
 from hmamp.motion.dataset import clip_features
-from hmamp.motion.features import strike_plane_rotation
+from hmamp.motion.features import HEAD, HEAD_POSITION, PIVOT, strike_plane_rotation
 from hmamp.sim.env import EnvConfig, HammerEnv
-
-HEAD = slice(14, 17)  # amp_features columns: head minus target, m
 
 
 class ClipTracker:
@@ -68,8 +66,8 @@ class ClipTracker:
         """Draw a clip for the episodes of ``mask`` that start now, and note their start offsets."""
         self.clip[mask] = rng.integers(len(self.lengths), size=int(mask.sum()))
         kp, target = env.keypoints()[mask], env.targets()[mask]
-        self.rotation[mask] = strike_plane_rotation(kp[:, 0], target)  # the paths' frame, per env
-        head_to_target = np.einsum("nij,nj->ni", self.rotation[mask], kp[:, 6] - target)
+        self.rotation[mask] = strike_plane_rotation(kp[:, PIVOT], target)  # the paths' frame, per env
+        head_to_target = np.einsum("nij,nj->ni", self.rotation[mask], kp[:, HEAD] - target)
         self.offset[mask] = head_to_target - self.paths[self.clip[mask], 0]
 
     def actions(self, env: HammerEnv) -> np.ndarray:
@@ -77,7 +75,7 @@ class ClipTracker:
         t, c = env.episode_step, self.clip
         k = np.minimum(t, self.lengths[c] - 1)
         fade = np.clip(1.0 - t / self.fade_steps, 0.0, 1.0)[:, None]
-        head, target = env.keypoints()[:, 6], env.targets()
+        head, target = env.keypoints()[:, HEAD], env.targets()
         to_world = np.transpose(self.rotation, (0, 2, 1))  # strike plane -> world
         wanted = target + np.einsum("nij,nj->ni", to_world, self.paths[c, k] + fade * self.offset)
         v_plane = self.velocity[c, k] - (t < self.fade_steps)[:, None] * self.offset / self.fade_steps
@@ -92,7 +90,7 @@ class ClipTracker:
 
 def clip_head_paths(clips: list, frame_dt: float) -> list[np.ndarray]:
     """The head paths of loaded ``clips`` (head minus target, m), one frame every ``frame_dt`` s of clip time."""
-    return [clip_features(c, frame_dt)[:, HEAD] for c in clips]
+    return [clip_features(c, frame_dt)[:, HEAD_POSITION] for c in clips]
 
 
 def demonstrations(env: HammerEnv, tracker: ClipTracker, episodes: int, seed: int, noise: float = 0.0,

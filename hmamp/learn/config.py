@@ -12,7 +12,7 @@ import copy
 from dataclasses import dataclass, field
 
 from hmamp.errors import UserError
-from hmamp.motion.features import FEATURE_DIM
+from hmamp.motion.features import FEATURE_DIM, HEAD_OFFSET, HEAD_POSITION, TOOL_AXIS
 from hmamp.sim.env import EnvConfig
 
 
@@ -77,8 +77,9 @@ class PPOConfig:
 
 
 # Which amp_features columns the discriminator sees (hmamp.motion.features layout).
-AMP_FEATURE_SETS = {"all": list(range(FEATURE_DIM)), "tool": [6, 7, 8, 11, 12, 13],
-                    "swing": [6, 7, 8, 11, 12, 13, 14, 15, 16], "head": [14, 15, 16]}
+_TOOL = [*range(TOOL_AXIS.start, TOOL_AXIS.stop), *range(HEAD_OFFSET.start, HEAD_OFFSET.stop)]
+_HEAD = list(range(HEAD_POSITION.start, HEAD_POSITION.stop))
+AMP_FEATURE_SETS = {"all": list(range(FEATURE_DIM)), "tool": _TOOL, "swing": _TOOL + _HEAD, "head": _HEAD}
 
 
 @dataclass

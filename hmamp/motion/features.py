@@ -34,6 +34,10 @@ FEATURE_ROLES = ("pivot", "elbow", "wrist", "grasp", "handle", "mid", "head")
 FEATURE_DIM = 17
 
 PIVOT, ELBOW, WRIST, GRASP, HANDLE, MID, HEAD = range(len(FEATURE_ROLES))
+# the feature columns of the table above, by name
+UPPER_ARM, FOREARM, TOOL_AXIS = slice(0, 3), slice(3, 6), slice(6, 9)
+ELBOW_ANGLE, WRIST_ANGLE = 9, 10
+HEAD_OFFSET, HEAD_POSITION = slice(11, 14), slice(14, 17)
 _EPS = 1e-9  # m: a segment shorter than this has no direction (its unit vector is 0)
 
 

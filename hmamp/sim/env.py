@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from hmamp.errors import UserError
-from hmamp.motion.features import FEATURE_ROLES
+from hmamp.motion.features import FEATURE_ROLES, HEAD
 from hmamp.sim import gen3
 from hmamp.sim.env_config import EnvConfig, check_config, speed_limited
 from hmamp.sim.backend import MujocoBackend, PhysicsBackend
@@ -179,7 +179,7 @@ class HammerEnv:
         qvel[:, :7] = qd
         self.backend.set_state(ids, np.column_stack([home, np.zeros(k)]), qvel, home)
         self.backend.forward(ids)
-        self.blows.reset(ids, self.backend.sensordata[ids][:, self._s_kp[6]], qd)
+        self.blows.reset(ids, self.backend.sensordata[ids][:, self._s_kp[HEAD]], qd)
         self._q_ref[ids] = home
         self._v_ref[ids] = qd
         self._prev_action[ids] = 0.0
@@ -265,12 +265,12 @@ class HammerEnv:
         failed_contact = contacts.any(axis=1)
         last = sens[:, -1]
         keypoints = np.stack([last[:, s] for s in self._s_kp], axis=1)
-        head = keypoints[:, 6]
+        head = keypoints[:, HEAD]
         nail = last[:, self._s_nail]
 
         diverged |= ~np.isfinite(sens).all(axis=(1, 2))
         failure = failed_contact & ~diverged
-        head_sub = sens[:, :, self._s_kp[6]]  # (N, nsub, 3) the head at every substep
+        head_sub = sens[:, :, self._s_kp[HEAD]]  # (N, nsub, 3) the head at every substep
         blow = self.blows.step(force, fmag, head, nail, failure | diverged, head_sub)
         early = blow["knock"] & (self._step < cfg.strike_after_steps)  # before the beat: a failure
         failure |= early
@@ -392,7 +392,7 @@ class HammerEnv:
     def _observe(self) -> np.ndarray:
         cfg, be, n = self.cfg, self.backend, self.num_envs
         s = be.sensordata
-        head = s[:, self._s_kp[6]].copy()
+        head = s[:, self._s_kp[HEAD]].copy()
         nail = s[:, self._s_nail].copy()
         q = be.qpos[:, :7] - self._home
         if cfg.obs_noise:

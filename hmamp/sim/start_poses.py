@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from hmamp.motion.features import HEAD_POSITION, TOOL_AXIS
 from hmamp.sim import gen3
 from hmamp.sim.scripted import solve_ik
 from hmamp.sim.task_space import HeadJacobian, joint_velocities
@@ -129,10 +130,10 @@ def motion_start_poses(model: mujoco.MjModel, env_cfg, clips, time_scale: float 
     for clip in clips:
         f = clip_features(clip, dt)
         frames.append(f)
-        head_velocity.append(np.gradient(f[:, 14:17], dt, axis=0) / time_scale)
-        pitch_rate.append(np.gradient(np.unwrap(tool_pitch(f[:, 6:9])), dt) / time_scale)
+        head_velocity.append(np.gradient(f[:, HEAD_POSITION], dt, axis=0) / time_scale)
+        pitch_rate.append(np.gradient(np.unwrap(tool_pitch(f[:, TOOL_AXIS])), dt) / time_scale)
     frames, head_velocity, pitch_rate = (np.concatenate(x) for x in (frames, head_velocity, pitch_rate))
-    keep = np.flatnonzero(frames[:, 16] >= MIN_HEAD_HEIGHT)[::FRAME_STRIDE]
+    keep = np.flatnonzero(frames[:, HEAD_POSITION.stop - 1] >= MIN_HEAD_HEIGHT)[::FRAME_STRIDE]
     x_lo, x_hi = env_cfg.nail_x
     y_far = max(abs(env_cfg.nail_y[0]), abs(env_cfg.nail_y[1]))
     y_near = 0.0 if env_cfg.nail_y[0] <= 0.0 <= env_cfg.nail_y[1] else min(abs(env_cfg.nail_y[0]), abs(env_cfg.nail_y[1]))
@@ -140,6 +141,6 @@ def motion_start_poses(model: mujoco.MjModel, env_cfg, clips, time_scale: float 
     if env_cfg.start_pose_pitch == "level":  # the hammer face down, not turning: the head's path only
         pitch, pitch_rate = np.zeros(len(frames)), np.zeros(len(frames))
     else:
-        pitch = tool_pitch(frames[:, 6:9])
-    return reference_start_poses(model, frames[keep, 14:17], pitch[keep], radii, NAIL_HEAD_Z,
+        pitch = tool_pitch(frames[:, TOOL_AXIS])
+    return reference_start_poses(model, frames[keep, HEAD_POSITION], pitch[keep], radii, NAIL_HEAD_Z,
                                  head_velocity[keep], pitch_rate[keep])
