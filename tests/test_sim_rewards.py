@@ -25,14 +25,3 @@ def test_the_knock_budget_pays_a_knock_inside_it_undiscounted():
     _, _, _, _, info = env.step(np.zeros((4, 7)))
     np.testing.assert_allclose(info["knock_budget"], 1.0)  # the first step's knock: no discount to undo
     assert (make_env().knock_budget(np.arange(5)) == 1.0).all()  # no budget: every knock is worth its own
-
-
-def test_distance_until_beat_pays_nothing_for_waiting_after_the_beat():
-    paid, unpaid = [], []
-    for on in (False, True):
-        env = make_env(strike_after_steps=3, distance_until_beat=on)
-        terms = [env.step(np.zeros((4, 7)))[4]["reward_terms"]["distance"] for _ in range(5)]
-        (unpaid if on else paid).append(np.array(terms))
-    assert (paid[0] > 0).all()  # the arm holds its home pose, no knock: the term is paid every step
-    np.testing.assert_allclose(unpaid[0][:3], paid[0][:3])
-    assert (unpaid[0][3:] == 0).all()

@@ -290,7 +290,7 @@ class HammerEnv:
         terms = {
             # paid once per blow, in the step its force first passes knock_force
             "force": cfg.w_force * np.minimum(peak_force / cfg.force_scale, 1.0) * budget * knock,
-            "distance": cfg.w_distance * (1.0 - np.tanh(dist)) * (self._distance_paid(self._step - 1) + rest),
+            "distance": cfg.w_distance * (1.0 - np.tanh(dist)) * (1.0 + rest),
             "torque": -cfg.w_torque * (tau.mean(axis=1) ** 2).sum(axis=1),
             "action_rate": -cfg.w_action_rate * ((a - self._prev_action) ** 2).sum(axis=1),
             "termination": -cfg.w_termination * failure.astype(np.float64),
@@ -354,12 +354,6 @@ class HammerEnv:
             self._reset_envs(ids)
         obs = self._observe()
         return obs, reward.astype(np.float32), terminated, truncated, info
-
-    def _distance_paid(self, step: np.ndarray) -> np.ndarray:
-        """1 where the distance term is paid for control step ``step`` (0-based), else 0."""
-        if not self.cfg.distance_until_beat:
-            return np.ones(len(step))
-        return (step < self.cfg.strike_after_steps).astype(np.float64)
 
     def rest_of_episode(self, step: np.ndarray) -> np.ndarray:
         """``sum_{k=1}^{L - step} reward_gamma**k``: the discounted steps an episode that ends after

@@ -56,10 +56,6 @@ class EnvConfig:
             0 turns it off. :meth:`HammerEnv.knock_budget` is the one place it is computed.
         strike_after_steps: the task is a blow on the beat, not at once: a knock before this
             control step (0-based) is a failure (the episode ends, no force term). 0 turns it off.
-        distance_until_beat: the distance term is paid only before the beat
-            (``strike_after_steps``) and, for the rest of the episode, at the knock that ends it:
-            after the beat a head that waits above the nail earns nothing, as the ``beat`` style
-            payout pays nothing for it either.
         reward_gamma: the learner's discount, for the budget; the trainer sets it to PPO's.
         w_distance: weight of r_d = 1 - tanh(d).
         w_torque: penalty per (N*m)^2, summed over joints.
@@ -105,7 +101,6 @@ class EnvConfig:
     force_scale: float = 100.0
     force_budget_steps: int = 0
     strike_after_steps: int = 0
-    distance_until_beat: bool = False
     reward_gamma: float = 0.99
     w_distance: float = 1.0
     w_torque: float = 0.0
