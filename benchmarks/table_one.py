@@ -4,8 +4,10 @@ paper's ratio (SPEC 8).
 
 Each run is evaluated as ``hmamp evaluate --run DIR`` does (its kept look, ``policy_best.pt``,
 else ``policy.pt``), on ``--trials`` nails of ``--seed``, on the arm the runs were trained on
-(``env.arm``; DPPCP plans within that arm's limits). A method's cell is the mean of its seeds'
-means, ``± half the range`` of those seeds' means where there are several.
+(``env.arm``; DPPCP plans within that arm's limits). The blow's rows are over the trials that
+knocked (the paper's policies all knock; a trial without a knock has no blow), the rates over all.
+A method's cell is the mean of its seeds' means, ``± half the range`` of those seeds' means where
+there are several.
 
     python benchmarks/table_one.py --arm unlimited --hmamp runs/u_h61 runs/u_h62 runs/u_h63 \\
         --rl-noamp runs/u_r61 runs/u_r62 runs/u_r63 --trials 100 --seed 17 \\
@@ -29,6 +31,7 @@ from hmamp.sim.env_config import ARMS
 
 # the authors' Table I (SPEC 8): knock impulse, energy efficiency, vertical force ratio, Frechet
 PAPER = {"hmamp": (4238, 1.56, 0.99, 0.29), "dppcp": (2351, 1.34, 0.99, 0.88), "rl-noamp": (2507, 1.26, 0.91, 1.36)}
+OVER_ALL_TRIALS = ("success", "backswing", "head_rise")  # the other rows: over the trials that knocked
 # (metric key, label, unit, scale, the row of PAPER it is set beside or None)
 ROWS = (
     ("success", "knock success", "%", 100.0, None),
@@ -47,13 +50,15 @@ ROWS = (
 
 
 def evaluate_one(method: str, run: str | None, arm: str, args, humans, angles) -> dict:
-    """One evaluation's summary (``metric -> {mean, ci95, n}``), as ``hmamp evaluate`` computes it."""
+    """One evaluation's summary (``metric -> {mean, ci95, n}``) as ``hmamp evaluate`` computes it,
+    the blow's metrics over the trials that knocked."""
     env_cfg = ev.eval_env_config(min(args.envs, args.trials), clean=False)
-    controller, source, env_cfg = ev.setup_controller(method, env_cfg, run, arm=arm)
+    controller, _, env_cfg = ev.setup_controller(method, env_cfg, run, arm=arm)
     placements = ev.nail_placements(env_cfg, args.trials, args.seed)
     trials = ev.run_trials(controller, env_cfg, placements, args.seed, humans, desc=f"{method} {run or ''}",
                            human_angles=angles)
-    return ev.result_dict(method, source, args.seed, env_cfg, trials, humans)["summary"]
+    every, knocks = ev.summarize(trials), ev.summarize([t for t in trials if t.metrics.success])
+    return {key: (every if key in OVER_ALL_TRIALS else knocks)[key] for key in every}
 
 
 def across_seeds(summaries: list[dict], key: str) -> tuple[float, float]:

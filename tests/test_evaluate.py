@@ -236,3 +236,12 @@ def test_the_default_human_from_is_where_the_arm_starts():
     env.reset()
     height = env.keypoints()[0, 6, 2] - env.targets()[0, 2]
     assert abs(height - ARM_START_HEIGHT) < 1e-3
+
+
+def test_json_files_hold_null_where_a_number_is_undefined(tmp_path):
+    from hmamp.fileio import write_json
+
+    write_json(tmp_path / "x.json", {"a": float("nan"), "b": [1.5, float("inf")], "c": {"d": np.float64("nan")}})
+    text = (tmp_path / "x.json").read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    assert json.loads(text) == {"a": None, "b": [1.5, None], "c": {"d": None}}
