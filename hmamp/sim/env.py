@@ -5,8 +5,8 @@
 Control (SPEC 5): the policy's action ``a`` (N, 7) gives joint targets
 ``q_des = default + 0.5 * a`` (clipped to the joint ranges); with ``action_mode="cartesian"`` ``a`` (N, 6) is the head's twist, which moves the reference at the
 joint velocities of :mod:`hmamp.sim.task_space`. A joint PD servo in MuJoCo
-(``kp*(q_ref - q) - kd*qd``, gravity compensation added, total clamped to 39/9 N*m) runs at every
-0.002 s substep; the policy acts at 50 Hz (10 substeps).
+(``kp*(q_ref - q) - kd*qd``, gravity compensation added, total clamped to 39/9 N*m, the unlimited
+arm's 100/80/70/20) runs at every 0.002 s substep; the policy acts at 50 Hz (10 substeps).
 
 Speed limits (``arm="gen3"``, the default; ``arm="unlimited"`` gives the authors' simulated arm,
 no speed limits and torques up to their gears, where in absolute mode ``q_ref = q_des`` jumps
