@@ -287,14 +287,10 @@ class HammerEnv:
         dist = np.linalg.norm(head - nail, axis=1)
         budget = self.knock_budget(self._step - 1)
         rest = self.rest_of_episode(self._step) * (blows_done & ~failure)
-        distance_rest = rest
-        if cfg.miss_keeps_distance:  # the distance term only: the style's end payout stays the knock's
-            miss = failure & ~early & contacts[:, 2] & ~contacts[:, 0] & ~contacts[:, 1] & ~diverged
-            distance_rest = self.rest_of_episode(self._step) * (miss | (blows_done & ~failure))
         terms = {
             # paid once per blow, in the step its force first passes knock_force
             "force": cfg.w_force * np.minimum(peak_force / cfg.force_scale, 1.0) * budget * knock,
-            "distance": cfg.w_distance * (1.0 - np.tanh(dist)) * (1.0 + distance_rest),
+            "distance": cfg.w_distance * (1.0 - np.tanh(dist)) * (1.0 + rest),
             "torque": -cfg.w_torque * (tau.mean(axis=1) ** 2).sum(axis=1),
             "action_rate": -cfg.w_action_rate * ((a - self._prev_action) ** 2).sum(axis=1),
             "termination": -cfg.w_termination * failure.astype(np.float64),

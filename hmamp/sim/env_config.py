@@ -56,10 +56,6 @@ class EnvConfig:
             0 turns it off. :meth:`HammerEnv.knock_budget` is the one place it is computed.
         strike_after_steps: the task is a blow on the beat, not at once: a knock before this
             control step (0-based) is a failure (the episode ends, no force term). 0 turns it off.
-        miss_keeps_distance: a miss, an episode ended by the hammer or arm on the nail's block
-            alone, is paid its last distance term for the rest of the episode, as a knock is:
-            coming down beside the nail then costs nothing against waiting there (the style's
-            end payout stays the knock's alone).
         reward_gamma: the learner's discount, for the budget; the trainer sets it to PPO's.
         w_distance: weight of r_d = 1 - tanh(d).
         w_torque: penalty per (N*m)^2, summed over joints.
@@ -105,7 +101,6 @@ class EnvConfig:
     force_scale: float = 100.0
     force_budget_steps: int = 0
     strike_after_steps: int = 0
-    miss_keeps_distance: bool = False
     reward_gamma: float = 0.99
     w_distance: float = 1.0
     w_torque: float = 0.0
