@@ -63,8 +63,9 @@ def look_at_policy(policy_path: Path, env_cfg, trials: int, seed: int, humans, o
 def score(e: dict[str, float]) -> tuple[float, float, float]:
     """Higher is better: min(knock rate, backswing rate), then their sum (a policy that winds up
     but does not knock yet beats one that does neither), then the lower head-path Frechet."""
-    frechet = e["frechet_m"]
-    return min(e["success"], e["swing"]), e["success"] + e["swing"], -frechet if np.isfinite(frechet) else -np.inf
+    frechet = e["frechet_m"]  # NaN, or None as read from looks.json: no trial knocked
+    defined = frechet is not None and np.isfinite(frechet)
+    return min(e["success"], e["swing"]), e["success"] + e["swing"], -frechet if defined else -np.inf
 
 
 def knocks_with_swing(e: dict[str, float]) -> bool:
@@ -77,7 +78,8 @@ def read_looks(path: Path) -> list[dict]:
     if not path.exists():
         return []
     try:
-        return [dict(e) for e in json.loads(path.read_text())["looks"]]
+        looks = json.loads(path.read_text())["looks"]
+        return [{k: float("nan") if v is None else v for k, v in e.items()} for e in looks]  # null: undefined
     except (ValueError, KeyError, TypeError):
         raise UserError(f"not a {LOOKS_FILE} of hmamp train (delete it to start the looks afresh)", str(path)) from None
 
