@@ -150,8 +150,8 @@ class KortexRobot(Robot):
     def info(self) -> RobotInfo:
         from hmamp.sim import gen3  # Kinova's published Gen3 figures (the API exposes no limits query we rely on)
 
-        return RobotInfo("kortex", gen3.JOINT_NAMES, tuple(j.limit[0] if j.limit else None for j in gen3.JOINTS),
-                         tuple(j.limit[1] if j.limit else None for j in gen3.JOINTS), tuple(gen3.VELOCITY_LIMIT),
+        return RobotInfo("kortex", gen3.JOINT_NAMES, tuple(gen3.finite_or_none(gen3.POSITION_LOWER)),
+                         tuple(gen3.finite_or_none(gen3.POSITION_UPPER)), tuple(gen3.VELOCITY_LIMIT),
                          tuple(gen3.TORQUE_LIMIT))
 
     def read_state(self) -> RobotState | None:

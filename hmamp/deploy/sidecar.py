@@ -58,8 +58,8 @@ def robot_limits() -> dict[str, Any]:
     from hmamp.sim import gen3
 
     return {
-        "position_lower": [j.limit[0] if j.limit else None for j in gen3.JOINTS],  # rad, null: continuous
-        "position_upper": [j.limit[1] if j.limit else None for j in gen3.JOINTS],
+        "position_lower": gen3.finite_or_none(gen3.POSITION_LOWER),  # rad, null: continuous
+        "position_upper": gen3.finite_or_none(gen3.POSITION_UPPER),
         "velocity": [float(v) for v in gen3.VELOCITY_LIMIT],  # rad/s
         "acceleration": [float(v) for v in gen3.ACCELERATION_LIMIT],  # rad/s^2
         "torque": [float(v) for v in gen3.TORQUE_LIMIT],  # N*m

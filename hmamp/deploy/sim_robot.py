@@ -56,8 +56,7 @@ class SimArm:
         self.s_head, self.s_force, self.s_depth = adr("head"), adr("head_nail"), adr("nail_depth")
         self.s_fail = [adr(n).start for n in ("self_contact", "world_contact", "block_contact")]
         self.s_tau = slice(adr("tau_joint_1").start, adr("tau_joint_7").stop)
-        self.q_lo = np.array([j.limit[0] if j.limit else -np.inf for j in gen3.JOINTS])
-        self.q_hi = np.array([j.limit[1] if j.limit else np.inf for j in gen3.JOINTS])
+        self.q_lo, self.q_hi = gen3.POSITION_LOWER.copy(), gen3.POSITION_UPPER.copy()
         self.kp = gen3.TRACKING_KP.copy()
         self.kd = gen3.TRACKING_KD.copy()
         self.rng = np.random.default_rng(0)
@@ -238,8 +237,8 @@ def serve(perturb: bool = True) -> None:
                 op = req.get("cmd")
                 if op == "info":
                     ctl.send({"name": "sim", "joint_names": list(gen3.JOINT_NAMES),
-                              "position_lower": [j.limit[0] if j.limit else None for j in gen3.JOINTS],
-                              "position_upper": [j.limit[1] if j.limit else None for j in gen3.JOINTS],
+                              "position_lower": gen3.finite_or_none(gen3.POSITION_LOWER),
+                              "position_upper": gen3.finite_or_none(gen3.POSITION_UPPER),
                               "velocity": gen3.VELOCITY_LIMIT.tolist(), "torque": gen3.TORQUE_LIMIT.tolist()})
                 elif op == "reset":
                     client = (wire.HOST, int(req["client_udp_port"]))

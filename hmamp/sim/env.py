@@ -97,12 +97,7 @@ class HammerEnv:
         self.default_qpos = gen3.HOME_QPOS.astype(np.float32)
         self._home = gen3.HOME_QPOS.astype(np.float64)
 
-        lo = np.full(7, -np.inf)
-        hi = np.full(7, np.inf)
-        for i, j in enumerate(gen3.JOINTS):
-            if j.limit:
-                lo[i], hi[i] = j.limit
-        self._q_lo, self._q_hi = lo, hi
+        self._q_lo, self._q_hi = gen3.POSITION_LOWER.copy(), gen3.POSITION_UPPER.copy()
         self._vmax = REFERENCE_SPEED_FRACTION * gen3.VELOCITY_LIMIT
         self._amax = gen3.ACCELERATION_LIMIT.copy()
         self.velocity_limit = gen3.VELOCITY_LIMIT.astype(np.float32)

@@ -43,6 +43,9 @@ FLANGE_XYZ = (0.0, 0.0, -0.061525)
 FLANGE_RPY = (3.14159265358979, 0.0, 0.0)
 
 JOINT_NAMES = tuple(j.name for j in JOINTS)
+# joint position limits, rad (-inf / inf: a continuous joint)
+POSITION_LOWER = np.array([j.limit[0] if j.limit else -np.inf for j in JOINTS])
+POSITION_UPPER = np.array([j.limit[1] if j.limit else np.inf for j in JOINTS])
 TORQUE_LIMIT = np.array([j.effort for j in JOINTS])  # N*m
 # The authors' simulated arm (kinova_hammer_isaacsim.xml): motor gears 100/80/70/20, the torque
 # Isaac Gym allows their motors, and no joint velocity limit (EnvConfig.arm = "unlimited").
@@ -61,3 +64,8 @@ TRACKING_KD = np.array([40.0, 40.0, 40.0, 40.0, 10.0, 10.0, 4.0])
 
 GRIPPER_MASS = 0.925  # Robotiq 2F-85, kg
 GRIPPER_LENGTH = 0.15  # closed, flange to fingertips, m
+
+
+def finite_or_none(values: np.ndarray) -> list[float | None]:
+    """``values`` as plain floats, None where infinite (a continuous joint's limit, in JSON)."""
+    return [float(v) if np.isfinite(v) else None for v in values]
