@@ -19,10 +19,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hmamp.deploy.sidecar import sidecar_dict, sidecar_path
+from hmamp.deploy.sidecar import env_config, sidecar_dict, sidecar_path
 from hmamp.deploy.source import TrainedPolicy, load_trained
 from hmamp.errors import UserError
 from hmamp.fileio import write_bytes, write_json
+from hmamp.sim.env_config import speed_limited
 
 # |onnx - torch| <= PARITY_ATOL + PARITY_RTOL * |torch| (action units), as numpy.allclose: float32
 # in another summation order rounds the actions of 20-40 that random observations reach to ~1e-5
@@ -72,7 +73,6 @@ def random_observations(trained: TrainedPolicy, n: int, seed: int) -> np.ndarray
 
 def recorded_observations(trained: TrainedPolicy, n: int, seed: int, envs: int = 16) -> np.ndarray:
     """``n`` observations recorded from HammerEnv driven by the torch policy (its action mapping)."""
-    from hmamp.deploy.sidecar import env_config
     from hmamp.sim.env import HammerEnv
 
     cfg = dataclasses.replace(env_config(trained.config), num_envs=envs, threads=1)
@@ -105,9 +105,10 @@ def export(run_dir: str | Path, out: str | Path, n_random: int = 5000, n_recorde
     if out.is_dir():
         raise UserError("is a folder, expected a file path", f"--out {out}")
     trained = load_trained(run_dir)
-    arm = ((trained.config or {}).get("env") or {}).get("arm", "gen3")
-    if arm != "gen3":
-        raise UserError(f"the policy was trained on the {arm} arm, beyond the Gen3's limits; nothing written", str(run_dir))
+    trained_env = env_config(trained.config)
+    if not speed_limited(trained_env):
+        raise UserError(f"the policy was trained on the {trained_env.arm} arm, beyond the Gen3's limits; nothing written",
+                        str(run_dir))
     model = onnx_bytes(trained)
     obs = np.concatenate([random_observations(trained, n_random, seed), recorded_observations(trained, n_recorded, seed)])
     diff, ratio = parity(model, trained, obs)
