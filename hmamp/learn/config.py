@@ -77,9 +77,9 @@ class PPOConfig:
 
 
 # Which amp_features columns the discriminator sees (hmamp.motion.features layout).
-_TOOL = [*range(TOOL_AXIS.start, TOOL_AXIS.stop), *range(HEAD_OFFSET.start, HEAD_OFFSET.stop)]
-_HEAD = list(range(HEAD_POSITION.start, HEAD_POSITION.stop))
-AMP_FEATURE_SETS = {"all": list(range(FEATURE_DIM)), "tool": _TOOL, "swing": _TOOL + _HEAD, "head": _HEAD}
+_COLUMNS = list(range(FEATURE_DIM))
+_TOOL, _HEAD = _COLUMNS[TOOL_AXIS] + _COLUMNS[HEAD_OFFSET], _COLUMNS[HEAD_POSITION]
+AMP_FEATURE_SETS = {"all": _COLUMNS, "tool": _TOOL, "swing": _TOOL + _HEAD, "head": _HEAD}
 
 
 @dataclass
