@@ -42,8 +42,8 @@ class PPOConfig:
             protects a cloned actor; the critic it starves then learns the knock's value over
             hundreds of iterations. "fixed" schedule only.
         max_grad_norm: gradient clip.
-        use_clipped_value_loss: clipping stalls the critic on knock-sized returns (off).
-        schedule: "fixed" or "adaptive" (KL-driven; it pinned the rate at 1e-5 here).
+        use_clipped_value_loss: PPO's clipped value loss (on only in ``paper``; why: docs/EXPERIMENTS.md).
+        schedule: "fixed" or "adaptive" (the learning rate steered by the KL to ``desired_kl``).
         desired_kl: the adaptive schedule's KL target.
         style_share: 0 = one critic of the summed reward (rsl-rl's PPO). In (0, 1): a value head
             per reward, goal and style; their advantages standardised each and mixed
@@ -185,9 +185,8 @@ class CloningConfig:
 class LookConfig:
     """Looks at the policy during training, to keep its best checkpoint (:mod:`hmamp.eval.looks`).
 
-    A run of the ``prior`` preset can meet the knock and the wind-up together and then trade
-    the wind-up away (docs/EXPERIMENTS.md, 2026-12-18), so the last policy is not always the
-    best. Every ``every`` iterations rank 0 plays the deterministic policy from the home pose on
+    A run can meet the knock and the wind-up together and lose the wind-up later
+    (docs/EXPERIMENTS.md), so the last policy is not always the best. Every ``every`` iterations rank 0 plays the deterministic policy from the home pose on
     ``trials`` nails of placement seed ``seed`` (the training env's randomisation and noise) and
     keeps it as ``policy_best.pt`` when it scores higher: min(knock rate, backswing rate) first,
     then their sum, then the lower head-path Frechet distance to the clips (``motion.clips``).
@@ -198,8 +197,8 @@ class LookConfig:
         trials: nails per look.
         seed: placement seed of the looks (keep it apart from the seeds you report on).
         warn_after_steps: env steps after which a run that has had no look with knocks and
-            wind-up both >= 95 % is warned that it may not get there (0 = never); a preset sets
-            it from the measured runs of its recipe.
+            wind-up both >= 95 % is warned that it may not get there (0 = never; the ``prior``
+            preset's value: docs/EXPERIMENTS.md).
     """
 
     every: int = 0
