@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 
 from hmamp.sim import gen3
+from hmamp.sim.ik import joint_ranges, solve_pose
 
 
 @dataclass
@@ -98,11 +99,10 @@ class DifferentialIK:
             raise ValueError(f"model has no site {cfg.head_site!r}")
         self.dofs, self.qadr = arm_dofs(model)
         self.home = np.asarray(home_qpos, dtype=np.float64)
-        self.lo = model.jnt_range[model.actuator_trnid[:7, 0], 0] if model.nu >= 7 else None
-        self.hi = model.jnt_range[model.actuator_trnid[:7, 0], 1] if model.nu >= 7 else None
-        self.limited = model.jnt_limited[model.actuator_trnid[:7, 0]].astype(bool) if model.nu >= 7 else None
-        self._jp = np.zeros((3, model.nv))
-        self._jr = np.zeros((3, model.nv))
+        if model.nu >= 7:
+            self.lo, self.hi = joint_ranges(model, model.actuator_trnid[:7, 0])
+        else:
+            self.lo, self.hi = np.full(7, -np.inf), np.full(7, np.inf)
         self.set_q(self.home)
         self.home_rot = self.data.site_xmat[self.site].reshape(3, 3).copy()  # face down at home
 
@@ -120,23 +120,11 @@ class DifferentialIK:
         plane. Fixing the spin about the face normal too keeps the solution off the wrist
         singularity (joints 5 and 7 aligned), where a free spin makes joints 1, 5, 7 race."""
         cfg = self.cfg
-        q = np.array(q, dtype=np.float64)
         c, s = np.cos(yaw), np.sin(yaw)
         want = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ self.home_rot
-        for _ in range(cfg.ik_iters):
-            self.set_q(q)
-            mujoco.mj_jacSite(self.model, self.data, self._jp, self._jr, self.site)
-            rot = self.data.site_xmat[self.site].reshape(3, 3)
-            rot_err = 0.5 * np.cross(rot.T, want.T).sum(axis=0)  # small-angle rotation taking rot to want
-            jac = np.vstack([self._jp[:, self.dofs], cfg.orientation_weight * self._jr[:, self.dofs]])
-            err = np.concatenate([goal - self.head(), cfg.orientation_weight * rot_err])
-            jjt = jac @ jac.T + cfg.ik_damping**2 * np.eye(6)
-            jpinv = jac.T @ np.linalg.solve(jjt, np.eye(6))
-            dq = jpinv @ err + (np.eye(7) - jpinv @ jac) @ (cfg.nullspace_gain * (self.home - q))
-            q = q + dq
-            if self.limited is not None:
-                q = np.where(self.limited, np.clip(q, self.lo, self.hi), q)
-        return q
+        return solve_pose(self.model, self.data, self.site, q, goal, want, qadr=self.qadr, dofs=self.dofs,
+                          iters=cfg.ik_iters, orientation_weight=cfg.orientation_weight, damping=cfg.ik_damping**2,
+                          lo=self.lo, hi=self.hi, home=self.home, null_gain=cfg.nullspace_gain)
 
     def segment(self, q0: np.ndarray, p0: np.ndarray, p1: np.ndarray, yaw0: float, yaw1: float) -> np.ndarray:
         """Joint angles ``(grid, 7)`` along the straight head segment ``p0 -> p1`` (yaw blended

@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 
 from hmamp.sim import gen3
+from hmamp.sim.ik import joint_ranges, solve_pose
 
 
 def solve_ik(model: mujoco.MjModel, head_target: np.ndarray, q0: np.ndarray | None = None,
@@ -18,32 +19,16 @@ def solve_ik(model: mujoco.MjModel, head_target: np.ndarray, q0: np.ndarray | No
     handle pointing radially away from the base (damped least squares, position + orientation).
     ``pitch`` (rad) tilts the hammer about the horizontal axis across the strike plane: positive
     raises the handle's far end (the face turns toward the base, as at the top of a wind-up)."""
-    data = mujoco.MjData(model)
-    q = np.array(gen3.HOME_QPOS if q0 is None else q0, dtype=np.float64)
-    sid = model.site(site).id
     yaw = np.arctan2(head_target[1], head_target[0])
     c, s = np.cos(yaw), np.sin(yaw)
     cp, sp = np.cos(pitch), np.sin(pitch)
     r_pitch = np.array([[cp, 0, -sp], [0, 1.0, 0], [sp, 0, cp]])  # about -y: x tilts up
     r_target = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]]) @ r_pitch  # hammer axes: x radial, z up
-    jp, jr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
-    lo = np.where(model.jnt_limited[:7], model.jnt_range[:7, 0], -np.inf)
-    hi = np.where(model.jnt_limited[:7], model.jnt_range[:7, 1], np.inf)
-    for _ in range(iters):
-        data.qpos[:7] = q
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
-        r = data.site_xmat[sid].reshape(3, 3)
-        e_pos = head_target - data.site_xpos[sid]
-        e_rot = 0.5 * (np.cross(r[:, 0], r_target[:, 0]) + np.cross(r[:, 1], r_target[:, 1]) + np.cross(r[:, 2], r_target[:, 2]))
-        err = np.concatenate([e_pos, 0.3 * e_rot])
-        if np.linalg.norm(err) < 1e-5:
-            break
-        mujoco.mj_jacSite(model, data, jp, jr, sid)
-        jac = np.vstack([jp[:, :7], 0.3 * jr[:, :7]])
-        dq = jac.T @ np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(6), err)
-        q = np.clip(q + dq, lo, hi)
-    return q
+    arm = np.arange(7)
+    lo, hi = joint_ranges(model, arm)
+    return solve_pose(model, mujoco.MjData(model), model.site(site).id, gen3.HOME_QPOS if q0 is None else q0,
+                      head_target, r_target, qadr=arm, dofs=arm, iters=iters, orientation_weight=0.3,
+                      damping=1e-4, lo=lo, hi=hi, tol=1e-5)
 
 
 def strike_plan(model: mujoco.MjModel, target: np.ndarray, lift: float = 0.30, through: float = 0.03,
