@@ -178,6 +178,26 @@ def test_speeds_sent_in_degrees_within_limits():
         robot.close()
 
 
+def test_a_starved_loop_finds_the_arm_braking_on_its_last_speeds():
+    k = StandIn()
+    robot = KortexRobot("10.0.0.2", api=k.api)
+    try:
+        deadline = time.monotonic() + 1.0
+        while robot.read_state() is None and time.monotonic() < deadline:
+            robot.wait(deadline)
+        q = robot.read_state().q
+        for _ in range(6):
+            robot.send(q, np.full(7, 0.9))  # ramps up at a_max * dt a command
+        n = len(k.sent())
+        time.sleep(0.4)  # no command for 20 periods
+        s = k.sent()
+        tail = np.abs(s[n - 1:, 0])
+        assert len(tail) > 3 and tail[0] > 0.8 and tail[-1] == 0.0  # braked to rest, on its own
+        assert np.all(np.diff(tail) <= 1e-12) and np.all(-np.diff(tail) <= robot.a_max[0] * robot.dt + 1e-9)
+    finally:
+        robot.close()
+
+
 def deploy_args(**kw):
     a = dict(ip="192.168.1.10", username="admin", password="admin", nail=(0.6, 0.0), dry_run=False, speed_fraction=0.85,
              realtime=False, trace=None, json=None, observe="reference")

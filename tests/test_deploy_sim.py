@@ -69,6 +69,35 @@ def test_a_strike_on_the_sim_robot(policy, realtime):
     assert s["periods"] > 50 and s["deadline_misses"] == 0
 
 
+def test_a_loop_starved_of_cpu_lets_no_limit_violation_through(policy):
+    """A thread that holds the interpreter for 15 ms slices starves the loop (it waits that long
+    for the CPU after every sleep); the robot brakes on along the last command, the loop resumes
+    from where the arm is, and nothing the robot counts goes past a limit."""
+    import sys
+
+    from hmamp.deploy.trials import run_sim_trials
+
+    stop = threading.Event()
+
+    def hog():
+        while not stop.is_set():
+            sum(i * i for i in range(2000))
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(0.015)
+    thread = threading.Thread(target=hog, daemon=True)
+    thread.start()
+    try:
+        doc = run_sim_trials(policy, policy.meta, 3, seed=11, log=lambda *_: None, keep_traces=False)
+    finally:
+        stop.set()
+        thread.join()
+        sys.setswitchinterval(interval)
+    s = doc["summary"]
+    assert s["late_ms_p99"] > 5.0  # starved indeed
+    assert s["limit_violations"] == 0, [r["violations"] for r in doc["per_trial"]]
+
+
 def test_dry_run_sends_nothing(policy, realtime):
     from hmamp.deploy.trials import run_sim_trials
 

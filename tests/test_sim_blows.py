@@ -125,6 +125,18 @@ def test_an_episode_its_blows_end_is_paid_the_rest_of_its_time_at_its_last_dista
         assert np.isclose(info["reward_terms"]["distance"][i], expected, rtol=1e-5)
 
 
+def test_the_aim_term_pays_the_head_over_the_nail_and_the_rest_at_the_knock():
+    env = HammerEnv(EnvConfig(num_envs=2, threads=1, randomize=False, obs_noise=False, w_aim=2.0), seed=0)
+    env.reset(nail_xy=np.array([[0.6, 0.0], [0.6, 0.15]]))
+    _, _, _, _, info = env.step(np.zeros((2, 7), np.float32))
+    off_axis = np.linalg.norm((info["keypoints"][:, 6] - info["target"])[:, :2], axis=1)
+    expected = 2.0 * (1 - np.tanh(off_axis / env.cfg.aim_scale))
+    np.testing.assert_allclose(info["reward_terms"]["aim"], expected, rtol=1e-5, atol=1e-6)
+    assert info["reward_terms"]["aim"][1] < info["reward_terms"]["aim"][0]  # the nail 15 cm aside pays less
+    _, log = strike()
+    assert all((info["reward_terms"]["aim"] == 0).all() for info, _, _ in log)  # weighted 0 by default
+
+
 def test_an_episode_that_runs_on_after_its_blows_forgoes_nothing():
     _, log = strike(max_blows=0, steps=30)
     assert all((info["rest"] == 0).all() for info, _, _ in log)

@@ -27,6 +27,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from hmamp.deploy.limits import VELOCITY_FRACTION
+from hmamp.deploy.safety import brake_step
 from hmamp.deploy.robot import Robot, RobotError, RobotInfo, RobotState
 from hmamp.errors import UserError
 
@@ -87,7 +88,8 @@ class KortexRobot(Robot):
         self.v_max = VELOCITY_FRACTION * gen3.VELOCITY_LIMIT if v_max is None else np.asarray(v_max, float)
         self.a_max = gen3.ACCELERATION_LIMIT if a_max is None else np.asarray(a_max, float)
         self.dt = dt
-        self._sent = np.zeros(7)
+        self._sent, self._sent_at = np.zeros(7), 0.0
+        self._send_lock = threading.Lock()  # the loop's commands and the feedback thread's braking
         self._state: RobotState | None = None
         self._seq = 0
         self._lock = threading.Lock()
@@ -145,6 +147,10 @@ class KortexRobot(Robot):
                 self._fresh.set()
             except Exception:  # a lost link shows as stale state; the watchdog stops the loop
                 pass
+            try:
+                self._brake_if_starved(time.monotonic())
+            except RobotError:
+                pass
             time.sleep(FEEDBACK_PERIOD)
 
     def info(self) -> RobotInfo:
@@ -174,7 +180,18 @@ class KortexRobot(Robot):
         return s
 
     def send(self, q: np.ndarray, v: np.ndarray) -> None:
-        s = self.speeds(q, v)
+        with self._send_lock:
+            self._send_speeds(self.speeds(q, v))
+
+    def _brake_if_starved(self, now: float) -> None:
+        """A joint speed command holds until the next one: when none came for a control period
+        (the loop starved), the feedback thread brakes on from the last speeds sent
+        (:func:`hmamp.deploy.safety.brake_step`), one period at a time, down to rest."""
+        with self._send_lock:
+            if np.any(self._sent) and now - self._sent_at >= self.dt:
+                self._send_speeds(brake_step(self._sent, self.a_max, self.dt))
+
+    def _send_speeds(self, s: np.ndarray) -> None:
         msg = self.k.Base_pb2.JointSpeeds()
         for i, value in enumerate(np.rad2deg(s)):
             entry = msg.joint_speeds.add()
@@ -185,14 +202,15 @@ class KortexRobot(Robot):
             self.base.SendJointSpeedsCommand(msg)
         except Exception as e:
             raise RobotError(f"SendJointSpeedsCommand failed: {e}") from None
-        self._sent = s
+        self._sent, self._sent_at = s, time.monotonic()
 
     def stop(self) -> None:
-        try:
-            self.base.Stop()
-        except Exception:
-            pass
-        self._sent = np.zeros(7)
+        with self._send_lock:
+            try:
+                self.base.Stop()
+            except Exception:
+                pass
+            self._sent = np.zeros(7)
 
     def close(self) -> None:
         self._running = False

@@ -19,6 +19,8 @@ from hmamp.deploy.safety import SafetyLayer
 from hmamp.deploy.watchdog import Watchdog
 
 HOLD_PERIODS = 5  # periods the arm is held at rest after a stop before the episode ends
+RESYNC_LATE = 0.25  # of a period: a later start restarts the schedule from it
+SEND_SLACK = 0.1  # of a period: how much sooner than a period after the last a command may leave
 REALTIME_PRIORITY = 20  # SCHED_FIFO priority asked for by --realtime (1-99)
 
 
@@ -94,7 +96,7 @@ def run_episode(robot: Robot, policy, action_map, safety: SafetyLayer, observer,
         raise RobotError("no state from the robot")
     safety.enable(state.q, state.qd)
     prev_action = np.zeros(policy.action_dim, np.float32)
-    step, held, last_start = 0, 0, None
+    step, held, last_start, last_sent = 0, 0, None, None
     t0 = next_tick = time.monotonic()
 
     def stop(reason: str, now: float) -> None:
@@ -144,16 +146,23 @@ def run_episode(robot: Robot, policy, action_map, safety: SafetyLayer, observer,
             else:
                 q_des, _ = action_map.step(action, safety.q, safety.v)
                 prev_action = action.astype(np.float32)
+        if last_sent is not None and not dry_run:
+            # past its period the robot has been braking along the last command: start from there
+            safety.coast(time.monotonic() - last_sent - dt)
         cmd = safety.filter(q_des)
         for kind, detail in safety.events:
             if kind != "stop":
                 ep.events.append({"t": round(start - t0, 6), "step": step, "kind": kind, "detail": detail})
         safety.events.clear()
         if not dry_run:
+            early = last_sent + (1.0 - SEND_SLACK) * dt - time.monotonic() if last_sent is not None else 0.0
+            if early > 0:  # never two commands within a period (after a stall)
+                time.sleep(early)
             try:
                 robot.send(cmd.q, cmd.v)
             except RobotError as e:
                 stop(f"robot link lost: {e}", time.monotonic())
+            last_sent = time.monotonic()
         sent = time.monotonic()
         if sent > next_tick + dt:
             ep.deadline_misses += 1
@@ -173,7 +182,10 @@ def run_episode(robot: Robot, policy, action_map, safety: SafetyLayer, observer,
             held += 1
             if held > HOLD_PERIODS:
                 break
-        next_tick += dt
+        # a period that started late by more than RESYNC_LATE starts the schedule afresh: catching
+        # up would send two commands a few ms apart, and the robot's set point would jump ahead
+        # by the period the second one skips (the robot brakes on along the last command meanwhile)
+        next_tick = start + dt if late > RESYNC_LATE * dt else next_tick + dt
     return ep
 
 

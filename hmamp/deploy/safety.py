@@ -92,6 +92,17 @@ class SafetyLayer:
             self.stop_reason = reason
             self.events.append(("stop", reason))
 
+    def coast(self, seconds: float) -> None:
+        """Follow the robot's own stop for ``seconds``: a robot whose last command's period is over
+        brakes on along it (:func:`brake_step`, one period at a time; hmamp.deploy.sim_robot), so
+        after a late period the next command starts where the arm is, not where it would be."""
+        lim = self.limits
+        while seconds > TOL and np.any(self.v):
+            v_new = brake_step(self.v, lim.a_max, lim.dt)
+            self.q = self.q + v_new * min(seconds, lim.dt)
+            self.v = v_new
+            seconds -= lim.dt
+
     # -- the filter ----------------------------------------------------------------------------
     def filter(self, q_des: np.ndarray | None) -> Command:
         """The next command toward ``q_des`` (7,) rad (None: no wish, hold or brake)."""

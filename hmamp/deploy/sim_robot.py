@@ -5,8 +5,9 @@ JSON line, then steps the physics against the wall clock in chunks of ``CHUNK`` 
 and streams the state after each chunk (250 Hz). A command ``(q, v)`` is applied
 ``latency`` control periods after it arrives and drives the same servo as
 :class:`hmamp.sim.env.HammerEnv` (PD with velocity feedforward, gravity compensation, torque
-clamps, speed governor) to be at ``q`` moving at ``v`` one control period later, then hold
-(a robot whose command stream stops, stops). Commands are applied at the substep (2 ms) they
+clamps, speed governor) to be at ``q`` moving at ``v`` one control period later; with no newer command by then it
+brakes on along the last one, within the acceleration limit, to rest (a robot whose command
+stream stops, stops, and a late command finds the arm where its stop put it). Commands are applied at the substep (2 ms) they
 fall due.
 
 Each ``reset`` draws a perturbation from its seed: link, gripper and hammer masses x U(0.9, 1.1)
@@ -29,6 +30,7 @@ import mujoco
 import numpy as np
 
 from hmamp.deploy import wire
+from hmamp.deploy.safety import brake_step
 from hmamp.sim import gen3
 from hmamp.sim.env import FAILURE_CONTACTS
 from hmamp.sim.scene import TABLE_Z, load_model
@@ -126,9 +128,19 @@ class SimArm:
         self.line = (t + self.control_dt, q, v)
 
     def _servo(self, t: float) -> None:
-        if self.line is not None and t >= self.line[0] - 1e-9:  # the period is over: hold at q
+        """At the end of a command's period with nothing newer due, keep braking along the last
+        command: the controlled stop from its ``(q, v)`` (:func:`hmamp.deploy.safety.brake_step`,
+        within the acceleration limit), one period at a time, then hold. A late command stream
+        then never stops the arm dead (which the servo would overshoot when the stream resumes)."""
+        if self.line is None or t < self.line[0] - 1e-9:
+            return
+        _, q, v = self.line
+        v_next = brake_step(v, gen3.ACCELERATION_LIMIT, self.control_dt)
+        if np.any(v_next):
+            self._apply(t, q + v_next * self.control_dt, v_next)
+        else:  # at rest: hold at q
             self.data.ctrl[:7] = 0.0
-            self.data.act[:7] = np.clip(self.line[1], self.q_lo, self.q_hi)
+            self.data.act[:7] = np.clip(q, self.q_lo, self.q_hi)
             self.line = None
 
     def chunk(self, now: float) -> float:

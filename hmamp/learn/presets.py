@@ -78,7 +78,8 @@ def prior() -> TrainConfig:
       at 3x the robot's downswing, held to the Gen3's speed limits, lost the wind-up to the knock;
     * actions are the head's twist (``env.action_mode = "cartesian"``) with exploration noise
       correlated across steps; the goal reward rebalanced as in ``clone``, the knock
-      undiscounted over the whole episode (``env.force_budget_steps``);
+      undiscounted over the whole episode (``env.force_budget_steps``), and an aim term
+      (``env.w_aim``: the head held over the nail is paid, so the strike from there lands on it);
     * 256 envs, and a discriminator held short of saturation (``amp.max_margin = 1.3``: a
       discriminator step is skipped while its batch already tells clips from policy by more);
     * a value head per reward, goal and style, their advantages mixed 5 : 3
@@ -92,7 +93,7 @@ def prior() -> TrainConfig:
     # 1600 iterations (9.8 M env steps): past where the held-out runs met the skill (docs/EXPERIMENTS.md)
     cfg = TrainConfig(num_iterations=1600, env=EnvConfig(
         num_envs=256, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE, action_mode="cartesian",
-        force_budget_steps=150, strike_after_steps=75, start_pose_fraction=0.5, start_pose_velocity=True))
+        force_budget_steps=150, strike_after_steps=75, start_pose_fraction=0.5, start_pose_velocity=True, w_aim=1.0))
     cfg.motion.features, cfg.motion.history, cfg.motion.time_scale = "all", 10, 5.0
     # a weaker penalty and a faster discriminator saturated it early (docs/EXPERIMENTS.md)
     cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 40.0, 2e-5, 1

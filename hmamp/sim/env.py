@@ -280,12 +280,14 @@ class HammerEnv:
         success = done & (self.blows.count > 0) & ~diverged & ~early
 
         dist = np.linalg.norm(head - nail, axis=1)
+        off_axis = np.linalg.norm((head - nail)[:, :2], axis=1)
         budget = self.knock_budget(self._step - 1)
         rest = self.rest_of_episode(self._step) * (blows_done & ~failure)
         terms = {
             # paid once per blow, in the step its force first passes knock_force
             "force": cfg.w_force * np.minimum(peak_force / cfg.force_scale, 1.0) * budget * knock,
             "distance": cfg.w_distance * (1.0 - np.tanh(dist)) * (1.0 + rest),
+            "aim": cfg.w_aim * (1.0 - np.tanh(off_axis / cfg.aim_scale)) * (1.0 + rest),
             "torque": -cfg.w_torque * (tau.mean(axis=1) ** 2).sum(axis=1),
             "action_rate": -cfg.w_action_rate * ((a - self._prev_action) ** 2).sum(axis=1),
             "termination": -cfg.w_termination * failure.astype(np.float64),

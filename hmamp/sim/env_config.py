@@ -58,6 +58,10 @@ class EnvConfig:
             control step (0-based) is a failure (the episode ends, no force term). 0 turns it off.
         reward_gamma: the learner's discount, for the budget; the trainer sets it to PPO's.
         w_distance: weight of r_d = 1 - tanh(d).
+        w_aim: weight of the aim term 1 - tanh(d_xy / aim_scale), d_xy the head's horizontal
+            distance from the nail head: sharp where r_d is flat, so that the head held above the
+            nail is paid for being over it (a descent from there lands on the nail, not the block).
+        aim_scale: m, the aim term's width (the face's half width plus the nail's radius is 20.5 mm).
         w_torque: penalty per (N*m)^2, summed over joints.
         w_action_rate: penalty per squared action change.
         w_termination: penalty on a failure.
@@ -103,6 +107,8 @@ class EnvConfig:
     strike_after_steps: int = 0
     reward_gamma: float = 0.99
     w_distance: float = 1.0
+    w_aim: float = 0.0
+    aim_scale: float = 0.02
     w_torque: float = 0.0
     w_action_rate: float = 0.0
     w_termination: float = 0.0
@@ -125,6 +131,7 @@ def check_config(cfg: EnvConfig) -> EnvConfig:
         (cfg.arm in ARMS, "env.arm", f"must be one of {', '.join(ARMS)}"),
         (cfg.action_mode in ("absolute", "cartesian"), "env.action_mode", "must be 'absolute' or 'cartesian'"),
         (cfg.head_speed > 0 and cfg.turn_rate > 0, "env.head_speed", "head_speed and turn_rate must be > 0"),
+        (cfg.aim_scale > 0, "env.aim_scale", "must be > 0 (m)"),
         (cfg.null_gain >= 0, "env.null_gain", "must be >= 0 (1/s)"),
         (cfg.force_budget_steps >= 0, "env.force_budget_steps", "must be >= 0"),
         (cfg.strike_after_steps >= 0, "env.strike_after_steps", "must be >= 0"),
