@@ -69,32 +69,34 @@ def test_a_strike_on_the_sim_robot(policy, realtime):
     assert s["periods"] > 50 and s["deadline_misses"] == 0
 
 
-def test_a_loop_starved_of_cpu_lets_no_limit_violation_through(policy):
-    """A thread that holds the interpreter for 15 ms slices starves the loop (it waits that long
-    for the CPU after every sleep); the robot brakes on along the last command, the loop resumes
-    from where the arm is, and nothing the robot counts goes past a limit."""
-    import sys
+class Starved:
+    """The policy of a starved loop: every ``every``-th evaluation loses ``stall`` s to other
+    work (as when another process holds the core), so that period's command leaves late and the
+    robot's last one runs out."""
 
+    def __init__(self, policy, every: int, stall: float) -> None:
+        self.policy, self.every, self.stall, self.calls = policy, every, stall, 0
+
+    def __getattr__(self, name):
+        return getattr(self.policy, name)
+
+    def act(self, obs):
+        self.calls += 1
+        if self.calls % self.every == 0:
+            time.sleep(self.stall)
+        return self.policy.act(obs)
+
+
+def test_a_starved_loop_lets_no_limit_violation_through(policy):
+    """15 ms lost every 7th period (before the robot braked on along its last command and the
+    loop resumed from where the arm is, these 4 trials counted 158 velocity violations)."""
     from hmamp.deploy.trials import run_sim_trials
 
-    stop = threading.Event()
-
-    def hog():
-        while not stop.is_set():
-            sum(i * i for i in range(2000))
-
-    interval = sys.getswitchinterval()
-    sys.setswitchinterval(0.015)
-    thread = threading.Thread(target=hog, daemon=True)
-    thread.start()
-    try:
-        doc = run_sim_trials(policy, policy.meta, 3, seed=11, log=lambda *_: None, keep_traces=False)
-    finally:
-        stop.set()
-        thread.join()
-        sys.setswitchinterval(interval)
+    starved = Starved(policy, 7, 0.015)
+    doc = run_sim_trials(starved, policy.meta, 4, seed=5, log=lambda *_: None, keep_traces=False)
     s = doc["summary"]
-    assert s["late_ms_p99"] > 5.0  # starved indeed
+    assert starved.calls // 7 >= 4 * 10 and s["deadline_misses"] > 0  # starved indeed
+    assert s["knock_rate"] == 1.0  # a 15 ms stall is no stop: the watchdog's bound is a period
     assert s["limit_violations"] == 0, [r["violations"] for r in doc["per_trial"]]
 
 
