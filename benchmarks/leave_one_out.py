@@ -67,7 +67,7 @@ def baseline(args, clips: list[Path], out: Path) -> dict[str, float]:
     validate(cfg)
     humans = ev.human_reference([str(c) for c in clips], args.human_from)
     tts.train_and_evaluate(cfg, out / "rl_noamp", args.minutes, args.minutes, args.trials, args.seed, humans,
-                           label="rl-noamp")
+                           label="rl-noamp", env_steps=args.env_steps)
     frechet = {}
     for c in clips:
         e = look_at_policy(out / "rl_noamp" / "policy.pt", cfg.env, args.trials, args.seed,
@@ -86,6 +86,7 @@ def command(args, seed: int, held_out: Path, clips: list[Path], b: float, out: P
     return [sys.executable, str(HERE / "time_to_skill.py"), "--preset", args.preset,
             "--motions", *[str(c) for c in clips if c != held_out], "--reference", str(held_out),
             "--baseline-frechet", f"{b:.6f}", "--minutes", str(args.minutes), "--eval-minutes", str(args.eval_minutes),
+            "--env-steps", str(args.env_steps), "--eval-every", str(args.eval_every),
             "--trials", str(args.trials), "--seed", str(args.seed), "--human-from", str(args.human_from),
             "--out", str(out), "--json", str(out) + ".json", *[a for s in sets for a in ("--set", s)]]
 
@@ -120,6 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--preset", default="prior")
     p.add_argument("--minutes", type=float, default=15.0, help="training budget per run (and RL-noAMP's)")
     p.add_argument("--eval-minutes", type=float, default=1.0)
+    tts.add_step_budget(p)
     p.add_argument("--trials", type=int, default=100)
     p.add_argument("--seed", type=int, default=7, help="placement seed of the looks' nails")
     p.add_argument("--human-from", type=float, default=ARM_START_HEIGHT)
@@ -139,7 +141,8 @@ def main(argv: list[str] | None = None) -> int:
     frechet = baseline(args, clips, out)
 
     runs = [(s, clips[k % len(clips)], False) for k, s in enumerate(seeds)]
-    runs += [(s, clips[k % len(clips)], True) for k, s in enumerate(seeds[:args.controls])]
+    for k, s in enumerate(seeds[:args.controls]):  # the controls early: one after every two seeds
+        runs.insert(min(3 * k + 2, len(runs)), (s, clips[k % len(clips)], True))
     names = {(s, c): f"{'control' if c else 'hmamp'}_s{s}" for s, _, c in runs}
     jobs = [(str(out / f"{names[s, c]}.log"), command(args, s, h, clips, frechet[h.name], out / names[s, c], c))
             for s, h, c in runs if not (out / f"{names[s, c]}.json").exists()]
@@ -164,7 +167,8 @@ def main(argv: list[str] | None = None) -> int:
                "median_env_steps": float(np.median([r["env_steps"] for r in got])) if got else None,
                "control_max_swing": max((rows[s, True]["max_swing"] for s in seeds[:args.controls]
                                          if rows[s, True] is not None), default=None),
-               "cpu_count": os.cpu_count(), "parallel": args.parallel, "minutes_budget": args.minutes}
+               "cpu_count": os.cpu_count(), "parallel": args.parallel, "minutes_budget": args.minutes,
+               "env_steps_budget": args.env_steps}
     print(f"skill on {len(got)} of {len(done)} seeds; median {summary['median_minutes']} training minutes, "
           f"{summary['median_env_steps']} env steps; style-0 control: highest wind-up at any look "
           f"{summary['control_max_swing']}")

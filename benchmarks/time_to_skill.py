@@ -71,8 +71,10 @@ def skilled(e: dict, baseline: float, baseline_floor: float | None) -> bool:
 
 
 def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, trials: int, seed: int, humans,
-                       stop_when=None, label: str = "", resume: bool = False) -> tuple[list[dict], dict[str, float]]:
-    """Train until ``minutes`` of training wall time, evaluating every ``eval_minutes`` (and at the end).
+                       stop_when=None, label: str = "", resume: bool = False, env_steps: int = 0,
+                       eval_every: int = 0) -> tuple[list[dict], dict[str, float]]:
+    """Train until ``minutes`` of training wall time (and ``env_steps``, if > 0), evaluating every
+    ``eval_minutes`` (every ``eval_every`` iterations if > 0: the same looks on any machine) and at the end.
 
     ``resume``: continue the run in ``out`` from its checkpoint (its own config; the minutes count
     the run's training time in all sessions).
@@ -82,11 +84,11 @@ def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, tria
     evals: list[dict] = []
     env_s, steps_before, seconds_before = 0.0, runner.total_steps, runner.elapsed_s  # this session's throughput
     next_eval = (np.floor(runner.elapsed_s / (eval_minutes * 60.0)) + 1) * eval_minutes * 60.0
-    while runner.elapsed_s < minutes * 60.0:
+    while runner.elapsed_s < minutes * 60.0 and (env_steps <= 0 or runner.total_steps < env_steps):
         stats = runner.step()
         runner.log(stats)
         env_s += stats["time/env_s"]
-        if runner.elapsed_s >= next_eval:
+        if (runner.iteration % eval_every == 0) if eval_every > 0 else runner.elapsed_s >= next_eval:
             next_eval += eval_minutes * 60.0
             e = evaluate(runner, out, trials, seed, humans)
             evals.append(e)
@@ -108,6 +110,13 @@ def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, tria
     return evals, throughput
 
 
+def add_step_budget(p: argparse.ArgumentParser) -> None:
+    """The options that make a run's budget and looks the same on machines of any speed."""
+    p.add_argument("--env-steps", type=int, default=0, help="training budget in env steps too (0: minutes only)")
+    p.add_argument("--eval-every", type=int, default=0, metavar="K",
+                   help="evaluate every K training iterations instead of every --eval-minutes")
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--preset", default="prior")
@@ -116,6 +125,7 @@ def main(argv: list[str] | None = None) -> int:
                                                   "a clip left out of --motions gives the held-out figure)")
     p.add_argument("--minutes", type=float, default=10.0, help="training budget per run, minutes")
     p.add_argument("--eval-minutes", type=float, default=2.0, help="training minutes between evaluations")
+    add_step_budget(p)
     p.add_argument("--trials", type=int, default=100)
     p.add_argument("--seed", type=int, default=0, help="seed of the evaluation placements (training: --set seed=N)")
     p.add_argument("--baseline", choices=["rl-noamp", "no-style"], default="rl-noamp",
@@ -154,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     report: dict = {"preset": None if args.resume else args.preset, "resumed": args.resume,
                     "overrides": args.set, "baseline": args.baseline,
                     "baseline_overrides": args.baseline_set,
-                    "minutes": args.minutes, "trials": args.trials,
+                    "minutes": args.minutes, "env_steps_budget": args.env_steps, "trials": args.trials,
                     "human_from_m": args.human_from,
                     "config": config_io.to_dict(cfg)}
 
@@ -163,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
         b_cfg = rl_noamp(cfg) if args.baseline == "rl-noamp" else dataclasses.replace(cfg, style_weight=0.0)
         b_cfg = validate(config_io.override(b_cfg, args.baseline_set))
         b_evals, b_tp = train_and_evaluate(b_cfg, out / "rl_noamp", args.minutes, args.minutes, args.trials,
-                                           args.seed, humans, label="rl-noamp")
+                                           args.seed, humans, label="rl-noamp", env_steps=args.env_steps)
         baseline, baseline_floor = b_evals[-1]["frechet_m"], b_evals[-1]["frechet_floor_m"]
         report["rl_noamp"] = {"evaluations": b_evals, "throughput": b_tp}
     report["baseline_frechet_m"], report["baseline_floor_m"] = baseline, baseline_floor
@@ -174,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.time()
     evals, tp = train_and_evaluate(cfg, out / "hmamp", args.minutes, args.eval_minutes, args.trials, args.seed,
                                    humans, stop_when=None if args.full else reached_skill, label="hmamp",
-                                   resume=args.resume)
+                                   resume=args.resume, env_steps=args.env_steps, eval_every=args.eval_every)
     reached = next((e for e in evals if reached_skill(e)), None)
     swinging = next((e for e in evals if knocks_with_swing(e)), None)
     report["hmamp"] = {"evaluations": evals, "throughput": tp, "wall_minutes_with_eval": (time.time() - t0) / 60}
