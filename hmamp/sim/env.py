@@ -288,9 +288,6 @@ class HammerEnv:
             "force": cfg.w_force * np.minimum(peak_force / cfg.force_scale, 1.0) * budget * knock,
             "distance": cfg.w_distance * (1.0 - np.tanh(dist)) * (1.0 + rest),
             "aim": cfg.w_aim * (1.0 - np.tanh(off_axis / cfg.aim_scale)) * (1.0 + rest),
-            "torque": -cfg.w_torque * (tau.mean(axis=1) ** 2).sum(axis=1),
-            "action_rate": -cfg.w_action_rate * ((a - self._prev_action) ** 2).sum(axis=1),
-            "termination": -cfg.w_termination * failure.astype(np.float64),
         }
         reward = sum(terms.values())
         reward = np.where(diverged, 0.0, reward)

@@ -62,9 +62,6 @@ class EnvConfig:
             distance from the nail head: sharp where r_d is flat, so that the head held above the
             nail is paid for being over it (a descent from there lands on the nail, not the block).
         aim_scale: m, the aim term's width (the face's half width plus the nail's radius is 20.5 mm).
-        w_torque: penalty per (N*m)^2, summed over joints.
-        w_action_rate: penalty per squared action change.
-        w_termination: penalty on a failure.
         start_pose_fraction: reference state initialisation: this fraction of episodes starts
             in a pose of the table given to :meth:`HammerEnv.set_start_poses`
             (:func:`hmamp.sim.start_poses.motion_start_poses` makes it from the clips).
@@ -109,9 +106,6 @@ class EnvConfig:
     w_distance: float = 1.0
     w_aim: float = 0.0
     aim_scale: float = 0.02
-    w_torque: float = 0.0
-    w_action_rate: float = 0.0
-    w_termination: float = 0.0
     start_pose_fraction: float = 0.0
     start_pose_velocity: bool = False
     start_pose_pitch: str = "clip"

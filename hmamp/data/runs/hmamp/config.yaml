@@ -36,9 +36,6 @@ env:
   strike_after_steps: 75
   reward_gamma: 0.99
   w_distance: 1.0
-  w_torque: 0.0
-  w_action_rate: 0.0
-  w_termination: 0.0
   start_pose_fraction: 0.5
   start_pose_velocity: true
   start_pose_pitch: clip

@@ -33,9 +33,6 @@ env:
   force_budget_steps: 60
   reward_gamma: 0.99
   w_distance: 1.0
-  w_torque: 0.0
-  w_action_rate: 0.0
-  w_termination: 0.0
   start_pose_fraction: 0.0
   start_pose_velocity: false
   start_pose_pitch: clip
