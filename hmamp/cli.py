@@ -18,7 +18,7 @@ from hmamp.errors import UserError
 COMMAND_MODULES = (
     "hmamp.motion.commands",
     "hmamp.sim.commands",
-    "hmamp.learn.commands",
+    "hmamp.train_commands",
     "hmamp.eval.commands",
     "hmamp.deploy.commands",
 )

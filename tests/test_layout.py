@@ -1,4 +1,5 @@
-"""The package's shape: no import circle between its modules, no module past ~400 lines."""
+"""The package's shape: no import circle between its modules, no import up the layers that
+docs/ARCHITECTURE.md draws, no module past ~400 lines."""
 
 from __future__ import annotations
 
@@ -51,3 +52,22 @@ def test_no_import_circle():
 def test_no_module_is_too_long():
     long = {str(p.relative_to(PACKAGE)): n for p in PACKAGE.rglob("*.py") if (n := len(p.read_text().splitlines())) > MAX_LINES}
     assert not long, long
+
+
+LAYERS = ("motion", "sim", "baselines", "learn", "eval", "deploy")  # bottom up (docs/ARCHITECTURE.md)
+SHARED = {"hmamp", "hmamp.errors", "hmamp.fileio", "hmamp.config", "hmamp.progress", "hmamp.cli_args"}
+
+
+def layer(module: str) -> int | None:
+    """The layer of ``module`` (index into LAYERS), len(LAYERS) for the commands on top, None if shared."""
+    if module in SHARED:
+        return None
+    part = module.split(".")[1]
+    return LAYERS.index(part) if part in LAYERS else len(LAYERS)
+
+
+def test_no_import_runs_up_the_layers():
+    files = {module_name(p): p for p in PACKAGE.rglob("*.py")}
+    up = [f"{m} imports {n}" for m, p in files.items() if layer(m) is not None
+          for n in imports(p, set(files)) if layer(n) is not None and layer(n) > layer(m)]
+    assert not up, up

@@ -1,4 +1,7 @@
-"""``hmamp train``: AMP + PPO training from a preset, with overrides, resumable."""
+"""``hmamp train``: AMP + PPO training from a preset, with overrides, resumable.
+
+It sits above ``hmamp.learn`` and ``hmamp.eval``: it wires the looks (an evaluation) into the
+learner's loop, so that the learner never imports the evaluation."""
 
 from __future__ import annotations
 
