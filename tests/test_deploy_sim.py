@@ -69,30 +69,13 @@ def test_a_strike_on_the_sim_robot(policy, realtime):
     assert s["periods"] > 50 and s["deadline_misses"] == 0
 
 
-class Starved:
-    """The policy of a starved loop: every ``every``-th evaluation loses ``stall`` s to other
-    work (as when another process holds the core), so that period's command leaves late and the
-    robot's last one runs out."""
-
-    def __init__(self, policy, every: int, stall: float) -> None:
-        self.policy, self.every, self.stall, self.calls = policy, every, stall, 0
-
-    def __getattr__(self, name):
-        return getattr(self.policy, name)
-
-    def act(self, obs):
-        self.calls += 1
-        if self.calls % self.every == 0:
-            time.sleep(self.stall)
-        return self.policy.act(obs)
-
-
 def test_a_starved_loop_lets_no_limit_violation_through(policy):
     """15 ms lost every 7th period (before the robot braked on along its last command and the
     loop resumed from where the arm is, these 4 trials counted 158 velocity violations)."""
+    from hmamp.deploy.starve import StarvedPolicy
     from hmamp.deploy.trials import run_sim_trials
 
-    starved = Starved(policy, 7, 0.015)
+    starved = StarvedPolicy(policy, 7, 0.015)
     doc = run_sim_trials(starved, policy.meta, 4, seed=5, log=lambda *_: None, keep_traces=False)
     s = doc["summary"]
     assert starved.calls // 7 >= 4 * 10 and s["deadline_misses"] > 0  # starved indeed

@@ -19,10 +19,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from hmamp.deploy.runtime import session
 from hmamp.deploy.sidecar import env_config, sidecar_dict, sidecar_path
 from hmamp.deploy.source import TrainedPolicy, load_trained
 from hmamp.errors import UserError
 from hmamp.fileio import write_bytes, write_json
+from hmamp.sim.env import HammerEnv
 from hmamp.sim.env_config import speed_limited
 
 # |onnx - torch| <= PARITY_ATOL + PARITY_RTOL * |torch| (action units), as numpy.allclose: float32
@@ -73,8 +75,6 @@ def random_observations(trained: TrainedPolicy, n: int, seed: int) -> np.ndarray
 
 def recorded_observations(trained: TrainedPolicy, n: int, seed: int, envs: int = 16) -> np.ndarray:
     """``n`` observations recorded from HammerEnv driven by the torch policy (its action mapping)."""
-    from hmamp.sim.env import HammerEnv
-
     cfg = dataclasses.replace(env_config(trained.config), num_envs=envs, threads=1)
     env = HammerEnv(cfg, seed=seed)
     obs, out = env.reset(seed=seed), []
@@ -88,8 +88,6 @@ def recorded_observations(trained: TrainedPolicy, n: int, seed: int, envs: int =
 def parity(model: bytes, trained: TrainedPolicy, obs: np.ndarray) -> tuple[float, float]:
     """``(max abs difference, max of difference / (PARITY_ATOL + PARITY_RTOL * |torch action|))``
     between onnxruntime and torch on ``obs`` (N, obs_dim): the two agree where the second is <= 1."""
-    from hmamp.deploy.runtime import session
-
     sess = session(model)
     got = np.concatenate([sess.run([OUTPUT], {INPUT: obs[i : i + 1000]})[0] for i in range(0, len(obs), 1000)])
     want = trained.act(obs).astype(np.float64)

@@ -12,23 +12,22 @@ import time
 
 import numpy as np
 
+from hmamp.deploy.actions import ActionMap
+from hmamp.deploy.kortex import KortexRobot
+from hmamp.deploy.limits import SafetyLimits
+from hmamp.deploy.loop import Operator, request_realtime, run_episode, timing_summary
+from hmamp.deploy.robot import RobotError, check_compatible
+from hmamp.deploy.safety import SafetyLayer
+from hmamp.deploy.watchdog import Watchdog
 from hmamp.errors import UserError
+from hmamp.fileio import write_json
+from hmamp.sim.observation import EncoderObservation
+from hmamp.sim.scene import load_model
 
 HOME_TOLERANCE = 0.05  # rad: the strike starts from the home pose the policy was trained from
 
 
 def deploy_kortex(args, policy, api=None, prompt=input, out=print) -> int:
-    from hmamp.deploy.actions import ActionMap
-    from hmamp.deploy.kortex import KortexRobot
-    from hmamp.deploy.limits import SafetyLimits
-    from hmamp.deploy.loop import Operator, request_realtime, run_episode, timing_summary
-    from hmamp.deploy.robot import RobotError, check_compatible
-    from hmamp.deploy.safety import SafetyLayer
-    from hmamp.deploy.watchdog import Watchdog
-    from hmamp.fileio import write_json
-    from hmamp.sim.observation import EncoderObservation
-    from hmamp.sim.scene import load_model
-
     meta = policy.meta
     ctl = meta["control"]
     dt = float(ctl["dt_s"])

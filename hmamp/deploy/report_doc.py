@@ -8,14 +8,16 @@ reader of hmamp.eval's document format.
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
+
+from hmamp.eval import evaluate as ev
+from hmamp.eval import metrics
+from hmamp.motion.features import strike_plane_rotation
+from hmamp.sim.scene import load_model
 
 
 def _pivot_at_home(home) -> np.ndarray:
-    import mujoco
-
-    from hmamp.sim.scene import load_model
-
     model = load_model()
     data = mujoco.MjData(model)
     data.qpos[:7] = home
@@ -24,10 +26,6 @@ def _pivot_at_home(home) -> np.ndarray:
 
 
 def eval_document(doc: dict, traces: list[dict], meta: dict, source: str) -> dict:
-    from hmamp.eval import evaluate as ev
-    from hmamp.eval import metrics
-    from hmamp.motion.features import strike_plane_rotation
-
     dt = float(meta["control"]["dt_s"])
     pivot = _pivot_at_home(np.asarray(meta["home_qpos"]))
     trials = []

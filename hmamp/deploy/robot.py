@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hmamp.errors import UserError
+
 
 @dataclass
 class RobotState:
@@ -74,8 +76,6 @@ class Robot(abc.ABC):
 
 def check_compatible(meta: dict, info: RobotInfo) -> None:
     """Raise UserError when the sidecar's joint order or limits disagree with the robot's."""
-    from hmamp.errors import UserError
-
     lim = meta["limits"]
     if tuple(meta["joint_names"]) != tuple(info.joint_names):
         raise UserError(f"joint order differs: policy {meta['joint_names']} vs robot {list(info.joint_names)}", info.name)

@@ -6,13 +6,14 @@ from pathlib import Path
 
 import numpy as np
 
+from hmamp.deploy.sidecar import load_sidecar
 from hmamp.errors import UserError
 
 
 def session(model: bytes):
     """An onnxruntime CPU session of ``model`` on one thread (a 50 Hz loop needs no more)."""
     try:
-        import onnxruntime as ort
+        import onnxruntime as ort  # optional: onnxruntime (heavy; without it the UserError below)
     except ImportError:
         raise UserError("onnxruntime is not installed: pip install onnxruntime", "deploy") from None
     opts = ort.SessionOptions()
@@ -29,8 +30,6 @@ class OnnxPolicy:
     """``policy.onnx`` + its sidecar: ``act(obs (obs_dim,)) -> action (action_dim,)`` float32."""
 
     def __init__(self, path: str | Path) -> None:
-        from hmamp.deploy.sidecar import load_sidecar
-
         model, self.meta = load_sidecar(path)
         self.sess = session(model)
         self.obs_dim = int(self.meta["observation"]["dim"])

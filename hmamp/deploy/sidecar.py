@@ -17,6 +17,11 @@ from typing import Any
 import numpy as np
 
 from hmamp.errors import UserError
+from hmamp.sim import gen3
+from hmamp.sim.env import NAIL_HEAD_Z, REFERENCE_SPEED_FRACTION, EnvConfig
+from hmamp.sim.observation import OBS_UNITS
+from hmamp.sim.scene import ASSET, TABLE_Z
+from hmamp.sim.task_space import DAMPING
 
 SIDECAR_FORMAT = "hmamp-onnx-policy"
 SIDECAR_VERSION = 1
@@ -38,8 +43,6 @@ def sidecar_path(onnx_path: str | Path) -> Path:
 
 def env_config(config: dict):
     """The run's EnvConfig (its saved ``env`` section over today's defaults, unknown keys ignored)."""
-    from hmamp.sim.env import EnvConfig
-
     saved = dict((config or {}).get("env") or {})
     names = {f.name for f in dataclasses.fields(EnvConfig)}
     kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in saved.items() if k in names}
@@ -48,15 +51,11 @@ def env_config(config: dict):
 
 def scene_sha256() -> str:
     """sha256 of the shipped MJCF scene the policy was trained in (forward kinematics use it)."""
-    from hmamp.sim.scene import ASSET
-
     return hashlib.sha256(ASSET.read_bytes()).hexdigest()
 
 
 def robot_limits() -> dict[str, Any]:
     """Kinova Gen3 limits in joint order (``shared/robots/kinova_gen3.json``, baked in hmamp.sim.gen3)."""
-    from hmamp.sim import gen3
-
     return {
         "position_lower": gen3.finite_or_none(gen3.POSITION_LOWER),  # rad, null: continuous
         "position_upper": gen3.finite_or_none(gen3.POSITION_UPPER),
@@ -67,12 +66,6 @@ def robot_limits() -> dict[str, Any]:
 
 
 def sidecar_dict(trained, onnx_name: str, onnx_sha256: str, parity: dict) -> dict[str, Any]:
-    from hmamp.sim import gen3
-    from hmamp.sim.env import NAIL_HEAD_Z, REFERENCE_SPEED_FRACTION
-    from hmamp.sim.observation import OBS_UNITS
-    from hmamp.sim.scene import TABLE_Z
-    from hmamp.sim.task_space import DAMPING
-
     cfg = env_config(trained.config)
     offset, layout = 0, []
     for name, size in trained.obs_layout:

@@ -106,7 +106,8 @@ class SimArm:
                 "latency_periods": self.latency_steps, "encoder_noise_rad": self.noise[0], "encoder_noise_rad_s": self.noise[1]}
 
     def command(self, now: float, q: np.ndarray, v: np.ndarray) -> None:
-        """Queue a command received at ``now``; it applies ``latency_steps`` control periods later."""
+        """Queue a command received at physics time ``now`` (s); it applies ``latency_steps``
+        control periods later."""
         if np.isfinite(q).all() and np.isfinite(v).all():
             self.queue.append((now + self.latency_steps * self.control_dt, q, v))
 
@@ -143,13 +144,15 @@ class SimArm:
             self.data.act[:7] = np.clip(q, self.q_lo, self.q_hi)
             self.line = None
 
-    def chunk(self, now: float) -> float:
-        """Step CHUNK substeps from wall time ``now``, applying each command when due; returns
-        the peak head-nail force (N)."""
+    def chunk(self) -> float:
+        """Step CHUNK substeps, applying each command when due; returns the peak head-nail force (N).
+
+        Times are the physics' own (``self.t``, s since the reset): a process that falls behind
+        the wall clock (an overrun) slips as a whole, its servo's periods never cut short."""
         d, m = self.data, self.model
         peak = 0.0
-        for i in range(CHUNK):
-            t = now + i * self.dt_phys
+        for _ in range(CHUNK):
+            t = self.t
             if self.queue and self.queue[0][0] <= t:
                 due = [c for c in self.queue if c[0] <= t]
                 self.queue = self.queue[len(due):]
@@ -240,7 +243,7 @@ def serve(perturb: bool = True) -> None:
                     break
                 cmd = wire.unpack_command(buf)
                 if cmd is not None and running:
-                    arm.command(now, cmd[2], cmd[3])
+                    arm.command(arm.t, cmd[2], cmd[3])  # received now, in the physics' time
         if conn in readable:
             data = conn.recv(65536)
             if not data:
@@ -268,7 +271,7 @@ def serve(perturb: bool = True) -> None:
                 else:
                     ctl.send({"error": f"unknown request {op!r}"})
         if running and time.monotonic() >= next_t:
-            force = arm.chunk(next_t)
+            force = arm.chunk()
             q, qd, tau = arm.observe()
             seq += 1
             if client is not None:

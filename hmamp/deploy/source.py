@@ -16,6 +16,7 @@ from typing import Any
 import torch
 
 from hmamp.errors import UserError
+from hmamp.eval.evaluate import find_policy_file, load_policy_file
 
 
 @dataclass
@@ -60,8 +61,6 @@ def config_hash(config: dict) -> str:
 
 def load_trained(run_dir: str | Path) -> TrainedPolicy:
     """The policy of a run folder (its ``policy.pt``, else its newest checkpoint), as plain parts."""
-    from hmamp.eval.evaluate import find_policy_file, load_policy_file
-
     run = Path(run_dir)
     path = find_policy_file(run)
     policy = load_policy_file(path, None)

@@ -13,9 +13,16 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from hmamp.deploy.limits import VELOCITY_FRACTION
+from hmamp.deploy.actions import ActionMap
+from hmamp.deploy.limits import VELOCITY_FRACTION, SafetyLimits
 from hmamp.deploy.loop import Operator, request_realtime, run_episode, timing_summary
+from hmamp.deploy.robot import check_compatible
+from hmamp.deploy.safety import SafetyLayer
+from hmamp.deploy.sim_client import SimRobot
+from hmamp.deploy.watchdog import Watchdog
 from hmamp.eval.metrics import BACKSWING_RISE
+from hmamp.sim.observation import EncoderObservation
+from hmamp.sim.scene import load_model
 
 
 def placements(meta: dict, n: int, seed: int) -> np.ndarray:
@@ -60,15 +67,6 @@ def run_sim_trials(policy, meta: dict, n: int, seed: int, dry_run: bool = False,
                    realtime: bool = False, only=None, observe: str = "reference") -> dict:
     """Run ``n`` trials (the nail at ``nail`` (x, y) m, else fresh placements); returns the summary
     document (trials, totals, timing, traces). ``only`` (trial indices) replays some of them."""
-    from hmamp.deploy.actions import ActionMap
-    from hmamp.deploy.limits import SafetyLimits
-    from hmamp.deploy.robot import check_compatible
-    from hmamp.deploy.safety import SafetyLayer
-    from hmamp.deploy.sim_client import SimRobot
-    from hmamp.deploy.watchdog import Watchdog
-    from hmamp.sim.observation import EncoderObservation
-    from hmamp.sim.scene import load_model
-
     model = load_model()
     ctl = meta["control"]
     observer = EncoderObservation(model, np.asarray(meta["home_qpos"]), int(ctl["episode_steps"]))

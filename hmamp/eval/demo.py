@@ -15,6 +15,11 @@ import time
 from pathlib import Path
 
 from hmamp.eval import evaluate as ev
+from hmamp.eval import looks
+from hmamp.eval.report import check_report_folder, write_report
+from hmamp.learn.config import rl_noamp
+from hmamp.learn.presets import preset
+from hmamp.learn.train import start_run
 
 LEARNED = ev.LEARNED_METHODS
 TRAIN_PRESET = {"hmamp": "prior", "clone": "clone", "rl-noamp": "clone"}  # rl-noamp: the clone recipe less the clips
@@ -31,11 +36,6 @@ def evaluate_method(method: str, args: argparse.Namespace, humans, angles, polic
 
 def train_runs(runs_dir: Path, iterations: int | None) -> dict[str, Path]:
     """Retrain the learned methods (:data:`TRAIN_PRESET`, built-in clip) into ``runs_dir/<method>``."""
-    from hmamp.eval import looks
-    from hmamp.learn.config import rl_noamp
-    from hmamp.learn.presets import preset
-    from hmamp.learn.train import start_run
-
     runs = {}
     for method in LEARNED:
         cfg = preset(TRAIN_PRESET[method])
@@ -50,8 +50,6 @@ def train_runs(runs_dir: Path, iterations: int | None) -> dict[str, Path]:
 
 
 def run_demo(args: argparse.Namespace) -> int:
-    from hmamp.eval.report import check_report_folder, write_report
-
     t0 = time.time()
     check_report_folder(Path(args.out))  # refuse a bad --out before any work
     if args.train:

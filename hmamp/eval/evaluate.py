@@ -19,12 +19,15 @@ from typing import Any, Protocol, Sequence
 import numpy as np
 from scipy import stats
 
+from hmamp.baselines.dppcp import DPPCPController
 from hmamp.errors import UserError
 from hmamp.eval import metrics
 from hmamp.eval.methods import LEARNED_METHODS, METHODS
+from hmamp.motion.clip import authors_angles, reference_clips, robot_clip_keypoints
 from hmamp.motion.features import HEAD, PIVOT, strike_plane_rotation
 from hmamp.progress import bar
 from hmamp.sim.blows import CONTACT_FORCE
+from hmamp.sim.env import EnvConfig, HammerEnv
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 SHIPPED_POLICIES = {m: f"runs/{m}/policy.pt" for m in LEARNED_METHODS}
@@ -132,6 +135,7 @@ def find_policy_file(run_dir: str | Path) -> Path:
 
 def load_policy_file(path: Path, obs_layout) -> Any:
     """A policy from ``policy.pt`` or from a training checkpoint, refused on another obs layout."""
+    # torch: lazy, so that hmamp deploy --json (hmamp.deploy.report_doc) reads this module without torch
     from hmamp.learn.checkpoint import load_torch
     from hmamp.learn.policy import load_policy, policy_from_checkpoint
 
@@ -148,8 +152,6 @@ def make_controller(method: str, env_obs_layout, run: str | None = None, policy:
     if method == "dppcp":
         if run or policy:
             raise UserError("dppcp plans its path and loads no policy", "--run/--policy")
-        from hmamp.baselines.dppcp import DPPCPController
-
         return DPPCPController(), "planner (no learning)"
     if policy:
         path = Path(policy)
@@ -183,8 +185,7 @@ def with_policy_actions(env_cfg, controller, arm: str | None = None):
 def setup_controller(method: str, env_cfg, run: str | None = None, policy: str | None = None, arm: str | None = None):
     """``(controller, source, env_cfg)``: :func:`make_controller`, with ``env_cfg`` given the
     learned policy's action mapping and the policy refused if its observation layout differs."""
-    from hmamp.learn.checkpoint import check_layout
-    from hmamp.sim.env import HammerEnv
+    from hmamp.learn.checkpoint import check_layout  # torch: lazy, as in load_policy_file
 
     controller, source = make_controller(method, None, run, policy)
     env_cfg = with_policy_actions(env_cfg, controller, arm)
@@ -197,8 +198,6 @@ def setup_controller(method: str, env_cfg, run: str | None = None, policy: str |
 def eval_env_config(num_envs: int, clean: bool, backend: str = "cpu"):
     """The evaluation env: the default :class:`EnvConfig` (randomisation and observation noise on
     as in training), or with both off when ``clean``; physics on ``backend`` ("cpu" or "warp")."""
-    from hmamp.sim.env import EnvConfig
-
     cfg = dataclasses.replace(EnvConfig(), num_envs=num_envs, backend=backend)
     if clean:
         cfg = dataclasses.replace(cfg, randomize=False, obs_noise=False)
@@ -217,8 +216,6 @@ def human_reference(paths: Sequence[str | Path] | None, upswing_height: float = 
     m) and their 9 arm and tool angles (rad, :meth:`hmamp.motion.clip.Clip.angle_path_to_strike`),
     each from where its wind-up first reaches ``upswing_height`` m (0: from the clip's first frame;
     :meth:`hmamp.motion.clip.Clip.from_upswing_height`), from one reading of the clips."""
-    from hmamp.motion.clip import reference_clips
-
     clips = reference_clips(paths or [], upswing_height)
     return [c.head_path_to_strike() for c in clips], [c.angle_path_to_strike() for c in clips]
 
@@ -226,8 +223,6 @@ def human_reference(paths: Sequence[str | Path] | None, upswing_height: float = 
 def robot_angle_path(keypoints: np.ndarray, stop: int, rotation: np.ndarray) -> np.ndarray:
     """The robot's 9 arm and tool angles (rad) over ``keypoints (T + 1, 7, 3)`` (the start, then
     every step) up to step ``stop``, in the strike-plane frame ``rotation``."""
-    from hmamp.motion.clip import authors_angles, robot_clip_keypoints
-
     kp = robot_clip_keypoints(keypoints[: stop + 1]) @ np.asarray(rotation).T
     return authors_angles(kp) * math.pi
 
@@ -268,8 +263,6 @@ def run_trials(
 ) -> list[Trial]:
     """Play one episode per placement, ``env_cfg.num_envs`` at a time; the metrics of each
     (the arm-angle Frechet distance against ``human_angles``, :func:`human_reference`)."""
-    from hmamp.sim.env import HammerEnv
-
     n_env = int(env_cfg.num_envs)
     env = HammerEnv(env_cfg, seed=seed)
     dt = float(env_cfg.control_dt)

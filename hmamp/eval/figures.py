@@ -50,10 +50,10 @@ def find_column(cols: dict[str, np.ndarray], role: str) -> str | None:
 
 
 def _plt():
-    import matplotlib
+    import matplotlib  # optional: matplotlib, only for the report's figures
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # optional, as above (after the Agg backend is chosen)
 
     return plt
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Sequence
 
+import mujoco
 import numpy as np
 
 from hmamp.eval.frechet import frechet_distance
@@ -167,8 +168,6 @@ class ArmMechanics:
     ``mj_energyPos`` / ``mj_energyVel``, the nail held at depth 0 and at rest) at joint states."""
 
     def __init__(self, model) -> None:
-        import mujoco
-
         self.model, self.data, self.mujoco = model, mujoco.MjData(model), mujoco
 
     def __call__(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[float, float]:

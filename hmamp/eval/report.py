@@ -13,20 +13,27 @@ Figures (PNG, matplotlib Agg):
 
 from __future__ import annotations
 
+import dataclasses
 import html
 import json
 import math
 import os
 import shutil
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 from typing import Any, Sequence
 
+import mujoco
 import numpy as np
 
 from hmamp.errors import UserError
 from hmamp.fileio import ensure_writable_dir
+from hmamp.eval import evaluate as ev
+from hmamp.eval.evaluate import METRIC_ROWS
 from hmamp.eval.figures import METHOD_LABEL, METHOD_ORDER, fig_blow, fig_curves, fig_head_paths, fig_nail_force, ordered
+from hmamp.sim.env import EnvConfig, HammerEnv
 
 # SPEC section 8: the authors' Table I, in their units (only ratios carry over).
 AUTHORS_TABLE = {
@@ -100,8 +107,6 @@ def table_i(evals: Sequence[dict]) -> list[list[str]]:
 
 def full_table(evals: Sequence[dict]) -> list[list[str]]:
     """Every metric of every method, mean ± 95 % CI (display units)."""
-    from hmamp.eval.evaluate import METRIC_ROWS
-
     rows = [["metric", "unit"] + [METHOD_LABEL.get(e["method"], e["method"]) for e in evals]]
     for key, label, unit, scale in METRIC_ROWS:
         row = [label, unit]
@@ -240,15 +245,10 @@ def strike_video(doc: dict, path: Path, size: tuple[int, int] = (480, 360), tail
 
     Returns None on success, else why there is no video (no GL, no ffmpeg, no controller).
     """
-    import dataclasses
-
     try:
-        import imageio_ffmpeg
-        import mujoco
+        import imageio_ffmpeg  # optional here: without it the report says so instead of a video
     except ImportError as e:
         return f"missing {e.name}"
-    from hmamp.eval import evaluate as ev
-    from hmamp.sim.env import EnvConfig, HammerEnv
 
     if not doc.get("per_trial"):
         return "no trials"
@@ -307,9 +307,6 @@ def render_video(eval_json: Path, mp4: Path) -> str | None:
     offscreen context (imported without ``MUJOCO_GL``, so it tried a window system), the video
     is made in a fresh Python process with ``MUJOCO_GL=egl``.
     """
-    import subprocess
-    import sys
-
     if "mujoco" not in sys.modules:
         os.environ.setdefault("MUJOCO_GL", "egl")
     why = strike_video(json.loads(Path(eval_json).read_text()), Path(mp4))
@@ -325,8 +322,6 @@ def render_video(eval_json: Path, mp4: Path) -> str | None:
 
 
 if __name__ == "__main__":  # python -m hmamp.eval.report EVAL_JSON OUT_MP4 (used by render_video)
-    import sys
-
     reason = strike_video(json.loads(Path(sys.argv[1]).read_text()), Path(sys.argv[2]))
     if reason:
         print(reason)

@@ -67,7 +67,7 @@ class RunLogger:
     and events a killed session wrote past its checkpoint are dropped)."""
 
     def __init__(self, run_dir: Path, start: int) -> None:
-        from torch.utils.tensorboard import SummaryWriter
+        from torch.utils.tensorboard import SummaryWriter  # optional: TensorBoard, only while training
 
         self.writer = SummaryWriter(log_dir=str(run_dir), purge_step=start)
         self.csv = MetricsCSV(run_dir / METRICS_FILE, keep_until=start - 1)

@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 import torch
-from rsl_rl.modules import MLP
+from rsl_rl.modules import MLP, EmpiricalNormalization
 
 from hmamp.errors import UserError
-from hmamp.learn.checkpoint import Layout, check_layout, layout_list, load_torch, save_torch
+from hmamp.learn.checkpoint import Layout, check_layout, layout_list, load_checkpoint, load_torch, save_torch
 
 POLICY_FORMAT = "hmamp-policy"
 POLICY_VERSION = 1
@@ -131,10 +131,6 @@ def load_policy(path: str | Path, obs_layout: Layout | None = None) -> Policy:
 
 def policy_from_checkpoint(path: str | Path, obs_layout: Layout | None = None) -> Policy:
     """The deterministic policy inside a training checkpoint (``checkpoint.pt`` of a run)."""
-    from rsl_rl.modules import EmpiricalNormalization
-
-    from hmamp.learn.checkpoint import load_checkpoint
-
     state = load_checkpoint(path, obs_layout)
     try:
         actor = state["ppo"]["actor_state_dict"]

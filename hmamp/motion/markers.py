@@ -59,10 +59,10 @@ def write_sheet(out: str | Path, dict_name: str = DEFAULT_DICT, ids: Sequence[in
     Each marker is ``side_m`` m across its black border, with its id and side printed beside it,
     and a 5 cm check bar to measure the print with. Returns the files written (atomic writes).
     """
-    import matplotlib
+    import matplotlib  # optional: matplotlib, only for the printable sheet
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # optional, as above (after the Agg backend is chosen)
 
     ids = check_ids(dict_name, ids)
     side_in = side_m / 0.0254

@@ -29,7 +29,7 @@ GEN3_PIVOT_HEIGHT = 0.15643 + 0.12838  # m, joint 2 above the robot base
 
 def smooth(points: np.ndarray, window: int = 7, order: int = 3) -> np.ndarray:
     """Savitzky–Golay smoothing along time (axis 0); ``window`` frames, shrunk to fit short clips."""
-    from scipy.signal import savgol_filter
+    from scipy.signal import savgol_filter  # heavy (~0.6 s): this module loads at `hmamp --help`
 
     x = np.asarray(points, dtype=np.float64)
     w = min(window, x.shape[0] if x.shape[0] % 2 else x.shape[0] - 1)
@@ -99,7 +99,7 @@ def smoothing_window(fps: float, seconds: float = SMOOTH_S) -> int:
 
 def resample(points: np.ndarray, fps: float, clip_fps: float) -> np.ndarray:
     """``(T, ...)`` samples at ``fps`` -> the same span of real time at ``clip_fps`` (cubic spline)."""
-    from scipy.interpolate import make_interp_spline
+    from scipy.interpolate import make_interp_spline  # heavy, as in smooth
 
     if abs(fps - clip_fps) < 1e-9 or len(points) < 4:
         return np.asarray(points, dtype=np.float64)

@@ -13,6 +13,7 @@ import numpy as np
 
 from hmamp.motion.clip import ROLES
 from hmamp.motion.gaps import frames_text, lost_runs
+from hmamp.motion.markers import MarkerTool, interpolate_fit
 from hmamp.motion.tracking import PointTracker
 
 TOOL_ROLES = ROLES[4:]  # grasp, handle, mid, function
@@ -23,8 +24,6 @@ FRAME_STATUS = ("detected", "filled", "lost")  # the tool in a frame: seen, put 
 def fill_marker_gaps(fits: list, max_gap: int, centre: complex) -> list:
     """Fill runs of at most ``max_gap`` frames with no marker pose (None) inside the video: the
     rigid model interpolated between the poses either side (:func:`markers.interpolate_fit`)."""
-    from hmamp.motion.markers import interpolate_fit
-
     out = list(fits)
     for a, b in lost_runs(np.array([f is None for f in fits])):
         if a > 0 and b < len(fits) - 1 and b - a + 1 <= max_gap:
@@ -38,8 +37,6 @@ def track_tool_markers(first: np.ndarray, frames: Iterator[np.ndarray], dict_nam
                        on_frame: Callable[[int, np.ndarray], None]) -> dict:
     """The tool's pose in every frame from the markers detected in it (:class:`markers.MarkerTool`);
     ``on_frame(t, frame)`` is called on each frame after its markers."""
-    from hmamp.motion.markers import MarkerTool
-
     mt = MarkerTool(first, dict_name, ids)
     on_frame(0, first)
     for t, frame in enumerate(frames, start=1):

@@ -13,12 +13,14 @@ image keypoints to :func:`hmamp.motion.retarget.retarget`.
 from __future__ import annotations
 
 import re
+import subprocess
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator, Protocol, Sequence
 
 import cv2
+import imageio_ffmpeg
 import numpy as np
 
 from hmamp.errors import UserError
@@ -70,10 +72,6 @@ def capture_fps(path: str | Path) -> tuple[float, str] | None:
     Phones write slow motion with a 30 fps playback rate in the container; Android keeps the rate
     it filmed at in ``com.android.capture.fps``. Read with the ffmpeg that imageio-ffmpeg ships.
     """
-    import subprocess
-
-    import imageio_ffmpeg
-
     try:
         res = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", f"file:{path}"],
                              capture_output=True, text=True, timeout=30)
@@ -308,8 +306,6 @@ def video_writer(path: str | Path, size: tuple[int, int], fps: float,
                  metadata: dict[str, str] | None = None) -> Iterator[Callable[[np.ndarray], None]]:
     """Yield ``send(frame_bgr)``; frames stream into an H.264 MP4 (near-lossless), written atomically.
     ``metadata``: tags written into the file (any name: ffmpeg's ``use_metadata_tags``)."""
-    import imageio_ffmpeg
-
     w, h = size
     tags = [a for k, v in (metadata or {}).items() for a in ("-metadata", f"{k}={v}")]
     tags += ["-movflags", "use_metadata_tags"] if tags else []

@@ -21,6 +21,7 @@ import os
 import time
 
 import numpy as np
+from mujoco import rollout
 
 from hmamp.progress import bar
 from hmamp.sim.env import EnvConfig, HammerEnv
@@ -53,8 +54,6 @@ def bench_cpu(num_envs: int, seconds: float, threads: int = 0, seed: int = 0, ch
     """Interleaved rounds, so that a load from elsewhere hits all three alike: ``chunk`` env steps
     of a random policy, then their controls replayed from the same start state by raw rollout
     calls, per control step and chunked. Returns each figure's median over the rounds."""
-    from mujoco import rollout
-
     env = HammerEnv(EnvConfig(num_envs=num_envs, threads=threads, action_mode=action_mode), seed=seed)
     be, nsub = env.backend, env.nsub
     rng = np.random.default_rng(seed)

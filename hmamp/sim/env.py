@@ -56,6 +56,7 @@ from hmamp.sim.reference import at_velocity, scaled_into_limits, toward_target
 from hmamp.sim.observation import OBS_LAYOUT, build_observation, obs_layout  # noqa: F401 (OBS_LAYOUT re-exported)
 from hmamp.sim.scene import BLOCK_HALF, KEYPOINT_SITES, NAIL_PROTRUSION, TABLE_Z, load_model
 from hmamp.sim.task_space import HeadJacobian, joint_velocities
+from hmamp.sim.warp_backend import WarpBackend
 
 NAIL_HEAD_Z = TABLE_Z + 2 * BLOCK_HALF[2] + NAIL_PROTRUSION  # nail head height at depth 0, m
 
@@ -67,8 +68,6 @@ KEYPOINT_ROLES = FEATURE_ROLES  # the keypoint sites, in the order the features 
 def make_backend(cfg: EnvConfig, model) -> PhysicsBackend:
     """The physics ``cfg.backend`` names, for ``cfg.num_envs`` copies of ``model``."""
     if cfg.backend == "warp":
-        from hmamp.sim.warp_backend import WarpBackend
-
         return WarpBackend(model, cfg.num_envs)
     return MujocoBackend(model, cfg.num_envs, cfg.threads)
 

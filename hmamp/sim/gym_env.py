@@ -11,6 +11,7 @@ import numpy as np
 from gymnasium.vector.utils import batch_space
 
 from hmamp.sim.env import EnvConfig, HammerEnv
+from hmamp.sim.render import frame
 
 
 def _spaces(env: HammerEnv) -> tuple[gym.spaces.Box, gym.spaces.Box]:
@@ -51,8 +52,6 @@ class HammerGymEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        from hmamp.sim.render import frame
-
         img, self._renderer = frame(self.env, 0, self._renderer)
         return img
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import imageio_ffmpeg
 import mujoco
 import numpy as np
 
@@ -43,8 +44,6 @@ def render_episode(env_or_model, qpos_sequence: np.ndarray, path: str | Path, fp
 
     ``env_or_model`` is a HammerEnv (its env 0's model) or an MjModel; ``nail_pos`` (3,) places
     the nail block (default: where the model has it)."""
-    import imageio_ffmpeg
-
     model = env_or_model.backend.models[0] if hasattr(env_or_model, "backend") else env_or_model
     qpos_sequence = np.asarray(qpos_sequence, np.float64)
     if qpos_sequence.ndim != 2 or qpos_sequence.shape[1] not in (7, model.nq):

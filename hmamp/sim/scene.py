@@ -50,6 +50,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from hmamp.fileio import write_text
 from hmamp.sim import gen3
 
 ASSET = Path(__file__).resolve().parent / "assets" / "hammer_scene.xml"
@@ -272,8 +273,6 @@ def scene_xml(hammer_quat: np.ndarray | None = None) -> str:
 
 
 def write_asset(path: Path = ASSET) -> Path:
-    from hmamp.fileio import write_text
-
     write_text(path, scene_xml())
     return path
 

@@ -18,8 +18,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from hmamp.motion.dataset import clip_features
 from hmamp.motion.features import HEAD_POSITION, TOOL_AXIS
 from hmamp.sim import gen3
+from hmamp.sim.env import NAIL_HEAD_Z
 from hmamp.sim.scripted import solve_ik
 from hmamp.sim.task_space import HeadJacobian, joint_velocities
 
@@ -122,9 +124,6 @@ def motion_start_poses(model: mujoco.MjModel, env_cfg, clips, time_scale: float 
     >= ``MIN_HEAD_HEIGHT`` above the strike point, at the control rate), for nails across
     ``env_cfg``'s nail region (:class:`hmamp.sim.env.EnvConfig`), with the joint velocities of the
     clips played ``time_scale`` times slower; the hammer pitched as ``env_cfg.start_pose_pitch``."""
-    from hmamp.motion.dataset import clip_features
-    from hmamp.sim.env import NAIL_HEAD_Z
-
     dt = env_cfg.control_dt
     frames, head_velocity, pitch_rate = [], [], []
     for clip in clips:
