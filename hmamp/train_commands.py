@@ -109,7 +109,7 @@ def train(args: argparse.Namespace) -> int:
         runner = start_run(cfg, args.out, progress=not args.no_progress)
     from hmamp.eval import looks
 
-    last = looks.learn(runner, args.out)
+    last = looks.train_with_looks(runner, args.out)
     success = last.get("episode/success")
     if runner.ranks.is_main:
         print(f"trained {runner.iteration} iterations, {runner.total_steps} env steps in {runner.elapsed_s:.0f} s"

@@ -44,7 +44,7 @@ def train_runs(runs_dir: Path, iterations: int | None) -> dict[str, Path]:
             cfg.num_iterations = iterations
         out = runs_dir / method
         print(f"demo: training {method} into {out} ({cfg.num_iterations} iterations)")
-        looks.learn(start_run(cfg, out), out)
+        looks.train_with_looks(start_run(cfg, out), out)
         runs[method] = out
     return runs
 

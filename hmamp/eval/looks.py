@@ -84,7 +84,7 @@ def read_looks(path: Path) -> list[dict]:
         raise UserError(f"not a {LOOKS_FILE} of hmamp train (delete it to start the looks afresh)", str(path)) from None
 
 
-def learn(runner, out_dir: str | Path) -> dict[str, float]:
+def train_with_looks(runner, out_dir: str | Path) -> dict[str, float]:
     """``runner.learn()``, with the looks its config asks for (``look.every``)."""
     return runner.learn(BestCheckpoint(runner, out_dir) if runner.cfg.look.every > 0 else None)
 
