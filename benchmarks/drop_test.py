@@ -4,7 +4,7 @@ The world is the shipped scene less the robot: its wooden block and nail (slide 
 loss, damping, armature, contacts, timestep: everything as the arm meets them) and a free body
 that is the hammer's head (its geom, contact parameters and 0.45 kg). The head starts just above
 the nail head at the speed of a fall from each height and falls onto it; the blow is split by
-:class:`hmamp.sim.blows.Blows` exactly as in ``HammerEnv``. Printed per drop: the speed at
+:class:`hmamp.tasks.hammer.blows.Blows` exactly as in ``HammerEnv``. Printed per drop: the speed at
 contact, the impact impulse beside the momentum the head lost (m*dv), the peak and the mean
 force over the impact, its duration, the depth the nail went in, and the depth a nail of the
 textbook case would go (0.45 kg at 7 m/s drives it 1.0 cm: 1,100 N average resistance).
@@ -24,7 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from hmamp.sim import scene  # noqa: E402
-from hmamp.sim.blows import Blows  # noqa: E402
+from hmamp.tasks.hammer.blows import Blows  # noqa: E402
 
 G = 9.81  # m/s^2
 NSUB = 10  # physics substeps per control step, as HammerEnv at 50 Hz

@@ -5,7 +5,7 @@ beside the arm's, column by column.
 
 For each of the 17 feature columns it prints the reference clips' mean, spread and range (the
 clips at the control rate, played ``--time-scale`` times slower), the same for the arm at the
-reference starts (``hmamp.sim.start_poses``: head and hammer pitch posed as the clip's) and, with
+reference starts (``hmamp.tasks.hammer.start_poses``: head and hammer pitch posed as the clip's) and, with
 ``--policy``, over that policy's rollouts from the home pose; and how well that one column alone
 tells the clips from the arm (``sep``: the rank AUC folded to [0.5, 1]; 0.5 = indistinguishable).
 A column on which every pose the arm reaches stays apart from the clips is one the discriminator
@@ -22,8 +22,9 @@ import numpy as np
 from hmamp.motion.clip import reference_clips
 from hmamp.motion.dataset import clip_features
 from hmamp.motion.features import amp_features
-from hmamp.sim.env import EnvConfig, HammerEnv
-from hmamp.sim.start_poses import motion_start_poses
+from hmamp.sim.env_config import EnvConfig
+from hmamp.tasks.hammer.env import HammerEnv
+from hmamp.tasks.hammer.start_poses import motion_start_poses
 
 COLUMNS = ("upper_x", "upper_y", "upper_z", "fore_x", "fore_y", "fore_z", "tool_x", "tool_y", "tool_z",
            "elbow", "wrist", "face_x", "face_y", "face_z", "head_x", "head_y", "head_z")

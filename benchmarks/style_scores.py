@@ -25,7 +25,7 @@ from hmamp.learn.policy import load_policy
 from hmamp.learn.runner import CHECKPOINT_FILE, AMPRunner
 from hmamp.learn.style import advance_windows, fresh_windows
 from hmamp.learn.train import CONFIG_FILE, load_config, make_runner
-from hmamp.sim.env import HammerEnv
+from hmamp.tasks.hammer.env import HammerEnv
 
 
 def scripted_strike(rise_steps: int):

@@ -1,6 +1,6 @@
 """HMAMP: human-style tool use for robot arms from Adversarial Motion Priors.
 
-``import hmamp`` registers the Gymnasium id ``hmamp/Hammer-v0``; the simulator itself is imported
+``import hmamp`` registers each task's Gymnasium id (``hmamp/Hammer-v0``, :mod:`hmamp.tasks`); the simulator itself is imported
 only when the env is made.
 """
 
@@ -18,5 +18,8 @@ try:
 except ImportError:  # gymnasium missing: the batched env still works
     pass
 else:
-    if GYM_ID not in _gym.registry:
-        _gym.register(id=GYM_ID, entry_point="hmamp.sim.gym_env:HammerGymEnv", max_episode_steps=None)
+    from hmamp.tasks import TASKS as _TASKS
+
+    for _task in _TASKS.values():
+        if _task.gym_id not in _gym.registry:
+            _gym.register(id=_task.gym_id, entry_point=_task.gym_entry_point, max_episode_steps=None)

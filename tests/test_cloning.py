@@ -14,7 +14,8 @@ from hmamp.learn.cloning import ClipTracker, behaviour_clone, clip_head_paths, d
 from hmamp.learn.presets import preset
 from hmamp.learn.train import make_runner
 from hmamp.motion.clip import reference_clips
-from hmamp.sim.env import EnvConfig, HammerEnv
+from hmamp.sim.env_config import EnvConfig
+from hmamp.tasks.hammer.env import HammerEnv
 
 TINY = ["env.num_envs=4", "num_steps_per_env=4", "ppo.num_learning_epochs=1", "ppo.num_mini_batches=2", "amp.batch_size=64",
         "amp.num_updates=1", "amp.replay_size=2000", "torch_threads=1", "num_iterations=2"]

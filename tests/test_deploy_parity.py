@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from deploy_helpers import exported
-from hmamp.sim.env import EnvConfig, HammerEnv
+from hmamp.sim.env_config import EnvConfig
+from hmamp.tasks.hammer.env import HammerEnv
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,8 @@ import pytest
 from hmamp.baselines.dppcp import DifferentialIK, DPPCPConfig, DPPCPController, joint_schedule, plan
 from hmamp.eval.evaluate import nail_placements, run_trials
 from hmamp.sim import gen3
-from hmamp.sim.env import EnvConfig, HammerEnv
+from hmamp.sim.env_config import EnvConfig
+from hmamp.tasks.hammer.env import HammerEnv
 
 
 @pytest.fixture(scope="module")

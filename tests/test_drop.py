@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hmamp.sim.blows import BLOW_WINDOW, REST_SPEED
+from hmamp.tasks.hammer.blows import BLOW_WINDOW, REST_SPEED
 from hmamp.sim.scene import HEAD_MASS
 
 _spec = importlib.util.spec_from_file_location("drop_test", Path(__file__).resolve().parents[1] / "benchmarks" / "drop_test.py")

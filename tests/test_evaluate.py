@@ -13,7 +13,7 @@ import torch
 from hmamp.cli import main
 from hmamp.errors import UserError
 from hmamp.eval.evaluate import mean_ci, nail_placements
-from hmamp.sim.env import EnvConfig
+from hmamp.sim.env_config import EnvConfig
 
 from conftest import PUBLISHED_CLIPS as DATASET  # noqa: E402
 
@@ -145,7 +145,7 @@ def test_a_checkpoint_gives_the_same_actor_as_its_policy(tmp_path):
     from hmamp.eval.evaluate import find_policy_file, load_policy_file
     from hmamp.learn.checkpoint import save_checkpoint
     from hmamp.learn.policy import export_policy
-    from hmamp.sim.env import OBS_LAYOUT
+    from hmamp.sim.observation import OBS_LAYOUT
 
     dim = sum(s for _, s in OBS_LAYOUT)
     torch.manual_seed(0)
@@ -198,7 +198,7 @@ def test_a_policy_is_evaluated_with_the_action_mapping_it_was_trained_with(tmp_p
 
     from hmamp.eval.evaluate import PolicyController, load_policy_file, with_policy_actions
     from hmamp.learn.policy import export_policy
-    from hmamp.sim.env import OBS_LAYOUT
+    from hmamp.sim.observation import OBS_LAYOUT
 
     dim = sum(s for _, s in OBS_LAYOUT)
     export_policy(tmp_path / "p.pt", MLP(dim, 7, [8], "elu"), torch.zeros(dim), torch.ones(dim), 1e-2, OBS_LAYOUT,
@@ -213,7 +213,7 @@ def test_a_policy_runs_on_the_arm_it_was_trained_on_and_no_other(tmp_path):
 
     from hmamp.eval.evaluate import PolicyController, load_policy_file, with_policy_actions
     from hmamp.learn.policy import export_policy
-    from hmamp.sim.env import OBS_LAYOUT
+    from hmamp.sim.observation import OBS_LAYOUT
 
     dim = sum(s for _, s in OBS_LAYOUT)
     export_policy(tmp_path / "p.pt", MLP(dim, 7, [8], "elu"), torch.zeros(dim), torch.ones(dim), 1e-2, OBS_LAYOUT,
@@ -230,7 +230,8 @@ def test_a_policy_runs_on_the_arm_it_was_trained_on_and_no_other(tmp_path):
 def test_the_default_human_from_is_where_the_arm_starts():
     """Fréchet distances compare the robot's path with the human's from the same height."""
     from hmamp.motion.clip import ARM_START_HEIGHT
-    from hmamp.sim.env import EnvConfig, HammerEnv
+    from hmamp.sim.env_config import EnvConfig
+    from hmamp.tasks.hammer.env import HammerEnv
 
     env = HammerEnv(EnvConfig(num_envs=1, randomize=False, obs_noise=False, threads=1))
     env.reset()

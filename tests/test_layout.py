@@ -54,14 +54,17 @@ def test_no_module_is_too_long():
     assert not long, long
 
 
-LAYERS = ("motion", "sim", "baselines", "learn", "eval", "deploy")  # bottom up (docs/ARCHITECTURE.md)
+LAYERS = ("motion", "sim", "tasks", "baselines", "learn", "eval", "deploy")  # bottom up (docs/ARCHITECTURE.md)
 SHARED = {"hmamp", "hmamp.errors", "hmamp.fileio", "hmamp.config", "hmamp.progress", "hmamp.cli_args"}
 
 
 def layer(module: str) -> int | None:
-    """The layer of ``module`` (index into LAYERS), len(LAYERS) for the commands on top, None if shared."""
+    """The layer of ``module`` (index into LAYERS), len(LAYERS) for the commands on top (the CLI
+    and every package's ``commands`` modules), None if shared."""
     if module in SHARED:
         return None
+    if module.rsplit(".", 1)[-1].endswith("commands"):
+        return len(LAYERS)
     part = module.split(".")[1]
     return LAYERS.index(part) if part in LAYERS else len(LAYERS)
 

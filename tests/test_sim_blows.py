@@ -4,8 +4,12 @@ contact, repeated blows count only after the head lifts clear (``env.max_blows``
 import numpy as np
 import pytest
 
-from hmamp.sim.env import BLOW_WINDOW, CONTACT_FORCE, EnvConfig, HammerEnv
-from hmamp.sim.scripted import scripted_strike_actions
+from hmamp.sim.env_config import EnvConfig
+
+from hmamp.tasks.hammer.blows import BLOW_WINDOW, CONTACT_FORCE
+
+from hmamp.tasks.hammer.env import HammerEnv
+from hmamp.tasks.hammer.scripted import scripted_strike_actions
 
 NAILS = np.array([[0.6, 0.0], [0.52, 0.12]])
 
@@ -77,7 +81,7 @@ def test_a_blow_whose_contact_ends_with_its_step_is_over_in_the_next():
     substep: the blow is over there (and the episode ends), not left open forever."""
     import numpy as np
 
-    from hmamp.sim.blows import Blows
+    from hmamp.tasks.hammer.blows import Blows
 
     b = Blows(1, np.ones(7), knock_force=20.0, clear_height=0.05, timestep=0.002)
     force = np.zeros((1, 10, 3))
@@ -93,7 +97,7 @@ def test_a_blow_whose_contact_ends_with_its_step_is_over_in_the_next():
 
 
 def test_the_impact_ends_with_the_substep_its_force_falls_under_half_its_peak():
-    from hmamp.sim.blows import Blows
+    from hmamp.tasks.hammer.blows import Blows
 
     b = Blows(1, np.ones(7), knock_force=20.0, clear_height=0.05, timestep=0.002)
     fz = np.array([0.0, 0.0, 400.0, 800.0, 300.0, 200.0, 150.0, 150.0, 150.0, 150.0])  # N

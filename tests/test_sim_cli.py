@@ -6,7 +6,7 @@ import pytest
 
 from hmamp.cli import main
 from hmamp.errors import UserError
-from hmamp.sim.bench import bench_sim
+from hmamp.tasks.hammer.bench import bench_sim
 
 
 def test_render_writes_mp4(tmp_path):

@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from hmamp.errors import UserError
-from hmamp.sim.env import OBS_LAYOUT, EnvConfig, HammerEnv
+from hmamp.sim.env_config import EnvConfig
+from hmamp.sim.observation import OBS_LAYOUT
+from hmamp.tasks.hammer.env import HammerEnv
 
 
 def make(n=4, **kw):

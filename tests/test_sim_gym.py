@@ -5,8 +5,8 @@ import numpy as np
 from gymnasium.utils.env_checker import check_env
 
 import hmamp  # noqa: F401  (registers hmamp/Hammer-v0)
-from hmamp.sim.env import EnvConfig
-from hmamp.sim.gym_env import HammerGymEnv, HammerVectorEnv
+from hmamp.sim.env_config import EnvConfig
+from hmamp.tasks.hammer.gym_env import HammerGymEnv, HammerVectorEnv
 
 
 def test_check_env_passes():

@@ -2,7 +2,9 @@
 
 import numpy as np
 
-from hmamp.sim.env import EnvConfig, HammerEnv
+from hmamp.sim.env_config import EnvConfig
+
+from hmamp.tasks.hammer.env import HammerEnv
 
 
 def make_env(**kw):

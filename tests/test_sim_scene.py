@@ -4,7 +4,8 @@ import mujoco
 import numpy as np
 
 from hmamp.sim import gen3
-from hmamp.sim.env import EnvConfig, HammerEnv
+from hmamp.sim.env_config import EnvConfig
+from hmamp.tasks.hammer.env import HammerEnv
 from hmamp.sim.scene import ASSET, KEYPOINT_SITES, load_model, scene_xml
 
 

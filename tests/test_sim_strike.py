@@ -2,8 +2,10 @@
 
 import numpy as np
 
-from hmamp.sim.env import EnvConfig, HammerEnv
-from hmamp.sim.scripted import scripted_strike_actions
+from hmamp.sim.env_config import EnvConfig
+
+from hmamp.tasks.hammer.env import HammerEnv
+from hmamp.tasks.hammer.scripted import scripted_strike_actions
 
 
 def run_strike(aim_offset=None):

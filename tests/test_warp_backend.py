@@ -14,10 +14,12 @@ import numpy as np
 import pytest
 
 from hmamp.errors import UserError
-from hmamp.sim.env import EnvConfig, HammerEnv, make_backend
+from hmamp.sim.arm import make_backend
+from hmamp.sim.env_config import EnvConfig
+from hmamp.tasks.hammer.env import HammerEnv
 from hmamp.sim.env_config import check_config
 from hmamp.sim.scene import load_model
-from hmamp.sim.scripted import scripted_strike_actions
+from hmamp.tasks.hammer.scripted import scripted_strike_actions
 
 NAILS = np.array([[0.6, 0.0], [0.52, 0.12]])
 

@@ -1,4 +1,4 @@
-"""The policy's action -> the next joint reference, as :class:`hmamp.sim.env.HammerEnv` maps it.
+"""The policy's action -> the next joint reference, as :class:`hmamp.tasks.hammer.env.HammerEnv` maps it.
 
 Both use :mod:`hmamp.sim.reference` (one source for the rate-limited reference), here with the
 sidecar's figures; ``tests/test_deploy_parity.py`` checks the two step by step. The reference it

@@ -24,7 +24,7 @@ from hmamp.deploy.sidecar import env_config, sidecar_dict, sidecar_path
 from hmamp.deploy.source import TrainedPolicy, load_trained
 from hmamp.errors import UserError
 from hmamp.fileio import write_bytes, write_json
-from hmamp.sim.env import HammerEnv
+from hmamp.tasks.hammer.env import HammerEnv
 from hmamp.sim.env_config import speed_limited
 
 # |onnx - torch| <= PARITY_ATOL + PARITY_RTOL * |torch| (action units), as numpy.allclose: float32

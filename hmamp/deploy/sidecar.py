@@ -18,7 +18,9 @@ import numpy as np
 
 from hmamp.errors import UserError
 from hmamp.sim import gen3
-from hmamp.sim.env import NAIL_HEAD_Z, REFERENCE_SPEED_FRACTION, EnvConfig
+from hmamp.sim.arm import REFERENCE_SPEED_FRACTION
+from hmamp.sim.env_config import EnvConfig
+from hmamp.tasks.hammer.env import NAIL_HEAD_Z
 from hmamp.sim.observation import OBS_UNITS
 from hmamp.sim.scene import ASSET, TABLE_Z
 from hmamp.sim.task_space import DAMPING

@@ -4,7 +4,7 @@
 JSON line, then steps the physics against the wall clock in chunks of ``CHUNK`` substeps (4 ms)
 and streams the state after each chunk (250 Hz). A command ``(q, v)`` is applied
 ``latency`` control periods after it arrives and drives the same servo as
-:class:`hmamp.sim.env.HammerEnv` (PD with velocity feedforward, gravity compensation, torque
+:class:`hmamp.tasks.hammer.env.HammerEnv` (PD with velocity feedforward, gravity compensation, torque
 clamps, speed governor) to be at ``q`` moving at ``v`` one control period later; with no newer command by then it
 brakes on along the last one, within the acceleration limit, to rest (a robot whose command
 stream stops, stops, and a late command finds the arm where its stop put it). Commands are applied at the substep (2 ms) they
@@ -32,7 +32,7 @@ import numpy as np
 from hmamp.deploy import wire
 from hmamp.deploy.safety import brake_step
 from hmamp.sim import gen3
-from hmamp.sim.env import FAILURE_CONTACTS
+from hmamp.tasks.hammer.env import FAILURE_CONTACTS
 from hmamp.sim.scene import TABLE_Z, load_model
 
 CHUNK = 2  # physics substeps per state message (2 x 2 ms)

@@ -26,8 +26,9 @@ from hmamp.eval.methods import LEARNED_METHODS, METHODS
 from hmamp.motion.clip import authors_angles, reference_clips, robot_clip_keypoints
 from hmamp.motion.features import HEAD, PIVOT, strike_plane_rotation
 from hmamp.progress import bar
-from hmamp.sim.blows import CONTACT_FORCE
-from hmamp.sim.env import EnvConfig, HammerEnv
+from hmamp.tasks.hammer.blows import CONTACT_FORCE
+from hmamp.sim.env_config import EnvConfig
+from hmamp.tasks.hammer.env import HammerEnv
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 SHIPPED_POLICIES = {m: f"runs/{m}/policy.pt" for m in LEARNED_METHODS}

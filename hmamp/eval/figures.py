@@ -166,7 +166,7 @@ def fig_nail_force(evals: Sequence[dict], path: Path) -> None:
 def fig_blow(evals: Sequence[dict], path: Path, max_trials: int = 5) -> None:
     """(e) The blow at physics-substep resolution: ``|F|`` on the nail against the time from the
     blow's first contact, one panel per method, up to ``max_trials`` trials each; the shaded span
-    is each trial's impact phase (:mod:`hmamp.sim.blows`), the rest of the contact is pressing."""
+    is each trial's impact phase (:mod:`hmamp.tasks.hammer.blows`), the rest of the contact is pressing."""
     plt = _plt()
     evals = [e for e in evals if any(tr.get("blow_t") for tr in e.get("traces", []))]
     fig, axes = plt.subplots(1, max(len(evals), 1), figsize=(3.6 * max(len(evals), 1), 3.4), sharey=True, squeeze=False)

@@ -2,7 +2,7 @@
 
 Every function takes the arrays of ONE trial, step-major (``T`` control steps), in SI units:
 ``impulse (T, 3)`` N*s of nail contact force integrated over each step's physics substeps;
-the first blow's parts (:mod:`hmamp.sim.blows`, which defines them): ``blow_impulse (T, 3)`` N*s
+the first blow's parts (:mod:`hmamp.tasks.hammer.blows`, which defines them): ``blow_impulse (T, 3)`` N*s
 over its whole contact (at most ``BLOW_WINDOW``, may run over two steps), ``impact_impulse`` and
 ``pressing_impulse (T, 3)`` N*s over its impact phase (the first force pulse) and the pressing
 after it, ``impact_time`` and ``contact_time (T,)`` s; ``peak_force (T,)`` N; the arm's work over
@@ -198,7 +198,7 @@ class TrialMetrics:
     """The metrics of one trial (SI units; NaN where the trial has no knock)."""
 
     success: bool  # the environment reported a knock
-    impact_impulse: float  # N*s, the first blow's impact phase (hmamp.sim.blows): the blow itself
+    impact_impulse: float  # N*s, the first blow's impact phase (hmamp.tasks.hammer.blows): the blow itself
     pressing_impulse: float  # N*s, the rest of its contact: the arm pushing on the stopped head
     contact_impulse: float  # N*s, its whole contact (<= BLOW_WINDOW): impact + pressing
     peak_force: float  # N, the largest head-nail force of the blow

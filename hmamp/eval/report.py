@@ -33,9 +33,10 @@ from hmamp.fileio import ensure_writable_dir
 from hmamp.eval import evaluate as ev
 from hmamp.eval.evaluate import METRIC_ROWS
 from hmamp.eval.figures import METHOD_LABEL, METHOD_ORDER, fig_blow, fig_curves, fig_head_paths, fig_nail_force, ordered
-from hmamp.sim.env import EnvConfig, HammerEnv
+from hmamp.sim.env_config import EnvConfig
 
 # SPEC section 8: the authors' Table I, in their units (only ratios carry over).
+from hmamp.tasks.hammer.env import HammerEnv
 AUTHORS_TABLE = {
     "knock_impulse": {"hmamp": 4238.0, "dppcp": 2351.0, "rl-noamp": 2507.0},
     "efficiency": {"hmamp": 1.56, "dppcp": 1.34, "rl-noamp": 1.26},

@@ -30,7 +30,8 @@ from hmamp.learn import distributed
 from hmamp.learn.config import CloningConfig
 from hmamp.motion.dataset import clip_features
 from hmamp.motion.features import HEAD, HEAD_POSITION, PIVOT, strike_plane_rotation
-from hmamp.sim.env import EnvConfig, HammerEnv
+from hmamp.sim.env_config import EnvConfig
+from hmamp.tasks.hammer.env import HammerEnv
 
 
 class ClipTracker:

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 from hmamp.errors import UserError
 from hmamp.motion.features import FEATURE_DIM, HEAD_OFFSET, HEAD_POSITION, TOOL_AXIS
-from hmamp.sim.env import EnvConfig
+from hmamp.sim.env_config import EnvConfig
 
 
 @dataclass
@@ -212,7 +212,7 @@ class TrainConfig:
     """One training run.
 
     Attributes:
-        env: the environment (:class:`hmamp.sim.env.EnvConfig`).
+        env: the environment (:class:`hmamp.sim.env_config.EnvConfig`).
         ppo: PPO and the networks.
         motion: the reference clips and how they are read.
         amp: the discriminator.
@@ -258,7 +258,7 @@ class TrainConfig:
 
 def validate(cfg: TrainConfig) -> TrainConfig:
     """Refuse values that would fail later, with a one-line error naming the option. The env's
-    own fields are checked where the env is built (:func:`hmamp.sim.env.check_config`)."""
+    own fields are checked where the env is built (:func:`hmamp.sim.env_config.check_config`)."""
     p, a, m, bc = cfg.ppo, cfg.amp, cfg.motion, cfg.bc
     cartesian = cfg.env.action_mode == "cartesian"
     checks = [

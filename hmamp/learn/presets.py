@@ -7,7 +7,7 @@ from __future__ import annotations
 from hmamp.errors import UserError
 from hmamp.learn.config import TrainConfig
 from hmamp.motion.clip import ARM_START_HEIGHT
-from hmamp.sim.env import EnvConfig
+from hmamp.sim.env_config import EnvConfig
 
 FORCE_SCALE = 500.0  # N, F_d of the CPU recipes (SPEC: 100 N, which every knock saturates)
 

@@ -3,7 +3,7 @@
 Per iteration (SPEC 4):
 
 1. collect ``num_steps_per_env`` control steps from every env with the stochastic policy; the env
-   pays the goal terms (:mod:`hmamp.sim.env`), PPO stores ``scale * goal_weight * r_g``; then the
+   pays the goal terms (:mod:`hmamp.tasks.hammer.env`), PPO stores ``scale * goal_weight * r_g``; then the
    style reward of the whole rollout, scored at once by the current discriminator
    (:class:`hmamp.learn.style.StyleReward`), is added to the stored rewards, and the returns made;
 2. the discriminator's updates on reference windows vs recent policy windows;
@@ -38,7 +38,7 @@ from hmamp.learn.policy import export_policy
 from hmamp.learn.ppo import HammerPPO
 from hmamp.learn.style import StyleReward
 from hmamp.progress import bar
-from hmamp.sim.env import HammerEnv
+from hmamp.tasks.hammer.env import HammerEnv
 
 CHECKPOINT_FILE = "checkpoint.pt"
 POLICY_FILE = "policy.pt"
@@ -71,7 +71,7 @@ class AMPRunner:
                              style_share)
         if cfg.init_from:
             self._init_from(cfg.init_from)
-        self.style = StyleReward(cfg, clips, self.num_envs, device, ranks) if cfg.style_weight > 0 else None
+        self.style = StyleReward(cfg, clips, self.num_envs, device, ranks, env.rewards) if cfg.style_weight > 0 else None
         self.broadcast()
         if self.style is not None:
             self.style.reset(np.ones(self.num_envs, bool), env.keypoints(), env.targets())

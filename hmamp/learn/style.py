@@ -5,19 +5,11 @@ frames (the window of the transition just taken), the discriminator (:class:`hma
 trained on the reference clips), and the payout. It *returns* the style part of the reward for a
 whole rollout; the runner adds it to PPO's stored rewards in one place.
 
-Payouts (``TrainConfig.style_payout``):
-
-* ``"step"`` (SPEC 3): ``beta_s * r_s`` every step; an episode that its blows end (the env's
-  ``info["rest"]``, discounted steps it forgoes) is paid the rest at its mean ``r_s`` so far, so
-  that ending the episode with a knock costs no style reward;
-* ``"beat"``: as ``"step"``, but paid every step only before the beat
-  (``env.strike_after_steps``, before which a knock is a failure); after it only the end by the
-  blows pays (the rest at the episode's mean ``r_s``): the style shapes the wind-up, and holding
-  it past the beat earns nothing;
-* ``"knock"``: ``r_s`` is judged every step but paid only at a knock, as
-  ``beta_s * m * sum_{k<L} gamma^k`` (``m`` the episode's mean ``r_s``, ``L`` its step limit),
-  times the env's strike time budget (:meth:`hmamp.sim.env.HammerEnv.knock_budget`, as the force
-  term): a held wind-up earns nothing, and a more human-like swing makes the knock worth more.
+How the style is paid (``TrainConfig.style_payout``: ``step``, SPEC 3; ``beat``; ``knock``) is the
+task's rule, read with the rest of its reward (``env.rewards``, e.g.
+:mod:`hmamp.tasks.hammer.rewards`): which steps are paid their own ``r_s``
+(``style_paid_each_step``) and what an episode's end pays at its mean ``r_s`` so far
+(``style_at_the_end``).
 """
 
 from __future__ import annotations
@@ -56,11 +48,13 @@ class StyleReward:
         clips: the loaded reference clips (:func:`hmamp.motion.clip.reference_clips`).
         num_envs: environments.  device: torch device of the discriminator.
         ranks: the training processes (:mod:`hmamp.learn.distributed`).
+        task_rewards: the task's reward module (the env's ``rewards``): its style payout rule.
     """
 
     def __init__(self, cfg: TrainConfig, clips: list, num_envs: int, device: str = "cpu",
-                 ranks: distributed.Ranks = distributed.SINGLE) -> None:
+                 ranks: distributed.Ranks = distributed.SINGLE, task_rewards=None) -> None:
         self.cfg, self.num_envs, self.device = cfg, num_envs, device
+        self.task_rewards = task_rewards
         m, a = cfg.motion, cfg.amp
         self.history_len = m.history
         self.feature_index = AMP_FEATURE_SETS[m.features]
@@ -129,12 +123,7 @@ class StyleReward:
         r_s, d = self.amp.style_reward(flat)
         self.amp.record(flat, torch.from_numpy(episode_padding(episode_step, self.history_len)).reshape(-1))
         judged = r_s.reshape(steps, n).cpu()
-        if cfg.style_payout == "knock":
-            paid = torch.zeros_like(judged)
-        elif cfg.style_payout == "beat":
-            paid = judged * torch.from_numpy(episode_step < cfg.env.strike_after_steps)
-        else:
-            paid = judged
+        paid = judged * self.task_rewards.style_paid_each_step(cfg.style_payout, episode_step, cfg.env)
         beta = cfg.style_weight
         reward = (scale * beta * paid.reshape(-1).to(self.device)).reshape(steps, n, 1)
         reward = reward + scale * self._end_payouts(judged, steps_info, beta).unsqueeze(-1).to(self.device)
@@ -143,22 +132,14 @@ class StyleReward:
         return reward, paid, stats
 
     def _end_payouts(self, r_s: torch.Tensor, steps_info: list[tuple[dict, np.ndarray]], beta: float) -> torch.Tensor:
-        """(T, N): what is paid at the episode's mean style ``m`` so far (module docstring): at
-        each knock ``beta * m * budget * sum_{k<L} gamma^k`` ("knock"), at an end by the blows
-        ``beta * m * rest`` ("step")."""
-        gamma, steps_limit = self.cfg.ppo.gamma, self.cfg.env.episode_steps
-        whole_episode = (1.0 - gamma**steps_limit) / (1.0 - gamma)
+        """(T, N): what each step pays at its episode's mean style so far (the task's
+        ``style_at_the_end``)."""
         out = torch.zeros_like(r_s)
         for t, (info, done) in enumerate(steps_info):
             self._style_sum += r_s[t]
             self._style_count += 1
             mean = self._style_sum / self._style_count
-            if self.cfg.style_payout == "knock":
-                knock = torch.from_numpy(info["knock"])
-                budget = torch.from_numpy(np.asarray(info["knock_budget"])).float()
-                out[t] = knock * beta * mean * budget * whole_episode
-            else:
-                out[t] = beta * mean * torch.from_numpy(np.asarray(info["rest"])).float()
+            out[t] = self.task_rewards.style_at_the_end(self.cfg.style_payout, info, mean, beta, self.cfg.ppo.gamma, self.cfg.env)
             ended = torch.from_numpy(done)
             self._style_sum[ended] = 0.0
             self._style_count[ended] = 0.0

@@ -25,8 +25,8 @@ from hmamp.learn.logger import METRICS_FILE, MetricsCSV
 from hmamp.learn.runner import CHECKPOINT_FILE, AMPRunner
 from hmamp.motion.clip import reference_clips
 from hmamp.motion.retime import cap_head_speed
-from hmamp.sim.env import HammerEnv
-from hmamp.sim.start_poses import motion_start_poses
+from hmamp.tasks.hammer.env import HammerEnv
+from hmamp.tasks.hammer.start_poses import motion_start_poses
 
 CONFIG_FILE = "config.yaml"
 

@@ -135,6 +135,14 @@ class Clip:
         return authors_angles(self.keypoints[: k + 1] @ rot.T) * math.pi
 
 
+def peak_speed(clip: Clip) -> float:
+    """The tool head's (function point's) fastest speed in the clip, m/s (central differences)."""
+    kp = clip.keypoints[:, FUNCTION]
+    if len(kp) < 2:
+        return 0.0
+    return float(np.linalg.norm(np.gradient(kp, axis=0), axis=-1).max() * clip.fps)
+
+
 def robot_clip_keypoints(keypoints: np.ndarray) -> np.ndarray:
     """The robot's 7 feature keypoints ``(..., 7, 3)`` (pivot, elbow, wrist, grasp, handle, mid,
     head) in the 8 roles of a clip (the joint-2 pivot serves as hip and shoulder)."""

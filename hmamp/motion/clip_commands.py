@@ -6,20 +6,10 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from hmamp.fileio import write_json
-from hmamp.motion.clip import FUNCTION, ROLES, Clip, clip_paths, load_clip, save_clip
+from hmamp.motion.clip import FUNCTION, ROLES, Clip, clip_paths, load_clip, peak_speed, save_clip
 
 HUMAN_PEAK_SPEED = (1.5, 15.0)  # m/s, a hammer head swung by a person (3-7; the published clips: 2.9-3.4)
-
-
-def peak_speed(clip: Clip) -> float:
-    """The tool head's (function point's) fastest speed in the clip, m/s (central differences)."""
-    kp = clip.keypoints[:, FUNCTION]
-    if len(kp) < 2:
-        return 0.0
-    return float(np.linalg.norm(np.gradient(kp, axis=0), axis=-1).max() * clip.fps)
 
 
 def clip_summary(clip: Clip, path: Path) -> dict[str, Any]:

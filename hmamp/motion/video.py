@@ -25,10 +25,9 @@ import numpy as np
 
 from hmamp.errors import UserError
 from hmamp.fileio import atomic_path
-from hmamp.motion.clip import ROLES, Clip
+from hmamp.motion.clip import ROLES, Clip, peak_speed
 from hmamp.motion.pose import (BODY_ROLES, MEDIAPIPE_LANDMARKS, MediaPipePoseDetector, PoseFrame,  # noqa: F401
                                resolve_pose_model)
-from hmamp.motion.clip_commands import peak_speed
 from hmamp.motion.retarget import CLIP_FPS, retarget
 from hmamp.motion.swing import find_swing
 from hmamp.motion.tool_track import (FRAME_STATUS, TOOL_ROLES, tool_from_markers, tool_from_points,  # noqa: F401

@@ -1,12 +1,8 @@
-"""The world: MJCF scene, batched MuJoCo HammerEnv, Gymnasium wrapper, rendering.
-
-``import hmamp`` registers the Gymnasium id ``hmamp/Hammer-v0`` (:mod:`hmamp.sim.gym_env`).
+"""The arm and its tool in a scene: the MJCF, the batched MuJoCo ``ArmEnv`` (action mapping,
+rate-limited reference, servo, physics backends), the observation layout, rendering. No task: a
+nail, a reward or an end of an episode belong to :mod:`hmamp.tasks`.
 """
 
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; must precede the mujoco import
-
-from hmamp.sim.env import EnvConfig, HammerEnv, KEYPOINT_ROLES, OBS_LAYOUT
-
-__all__ = ["EnvConfig", "HammerEnv", "KEYPOINT_ROLES", "OBS_LAYOUT"]

@@ -1,4 +1,4 @@
-"""Physics backends: the small interface that :class:`hmamp.sim.env.HammerEnv` needs.
+"""Physics backends: the small interface that :class:`hmamp.tasks.hammer.env.HammerEnv` needs.
 
 A backend holds ``num_envs`` copies of one compiled scene and steps them together. The env only
 talks to it through this interface (set states and controls, step N substeps, read sensors

@@ -24,9 +24,10 @@ def cmd_render(args: argparse.Namespace) -> int:
     import numpy as np
 
     from hmamp.progress import bar
-    from hmamp.sim.env import EnvConfig, HammerEnv
+    from hmamp.sim.env_config import EnvConfig
+    from hmamp.tasks.hammer.env import HammerEnv
     from hmamp.sim.render import render_episode
-    from hmamp.sim.scripted import scripted_strike_actions
+    from hmamp.tasks.hammer.scripted import scripted_strike_actions
 
     if not str(args.out).endswith(".mp4"):
         raise UserError("output must be an .mp4 file", f"--out {args.out}")
@@ -55,7 +56,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     from hmamp.fileio import write_json
-    from hmamp.sim.bench import bench_sim
+    from hmamp.tasks.hammer.bench import bench_sim
 
     res = bench_sim(args.envs, args.seconds, args.threads, backend=args.backend, action_mode=args.action_mode)
     print(json.dumps(res, indent=2))

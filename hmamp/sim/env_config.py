@@ -64,7 +64,7 @@ class EnvConfig:
         aim_scale: m, the aim term's width (the face's half width plus the nail's radius is 20.5 mm).
         start_pose_fraction: reference state initialisation: this fraction of episodes starts
             in a pose of the table given to :meth:`HammerEnv.set_start_poses`
-            (:func:`hmamp.sim.start_poses.motion_start_poses` makes it from the clips).
+            (:func:`hmamp.tasks.hammer.start_poses.motion_start_poses` makes it from the clips).
         start_pose_velocity: ... and moving, with the table's joint velocities (scaled down as a
             whole to the speed limits): starts in mid-swing.
         start_pose_pitch: the hammer's pitch in those poses: "clip" as the reference holds it,

@@ -1,6 +1,6 @@
 """The policy's observation: one layout and one builder, shared by the simulator and the robot.
 
-:class:`hmamp.sim.env.HammerEnv` fills it from MuJoCo's sensors; the deploy loop
+:class:`hmamp.tasks.hammer.env.HammerEnv` fills it from MuJoCo's sensors; the deploy loop
 (:mod:`hmamp.deploy`) fills it from joint encoders through :class:`EncoderObservation`, which
 runs the same scene's forward kinematics. Both call :func:`build_observation`, so the layout
 exists once. Units: m (positions, world = robot base frame), rad (joint angles, relative to the

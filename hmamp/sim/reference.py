@@ -3,7 +3,7 @@
 Per control period the servo's reference ``q_ref`` (rad) moves with a velocity ``v_ref``
 (rad/s) inside the joints' speed limit ``vmax`` and acceleration limit ``amax`` (rad/s^2), either
 toward a joint target (:func:`toward_target`) or at commanded joint velocities
-(:func:`at_velocity`). Arrays are ``(..., 7)``; :class:`hmamp.sim.env.HammerEnv` steps ``(N, 7)``,
+(:func:`at_velocity`). Arrays are ``(..., 7)``; :class:`hmamp.tasks.hammer.env.HammerEnv` steps ``(N, 7)``,
 ``hmamp.deploy`` one arm's ``(7,)``.
 """
 

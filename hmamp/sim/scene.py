@@ -19,7 +19,7 @@ World frame = robot base frame (z up, the robot faces +x). Choices and their rea
   ``act`` integrates ``ctrl`` (a reference velocity), so the reference moves linearly through
   each control step in C;
   ``brake_j*`` + ``governor_j*``: ``ctrl*(-c*qd) + clip(ctrl*c*qd, +-c*vmax)``, with ctrl 1 a
-  damper that acts only beyond the joint speed limit, with ctrl 0 off (see :mod:`hmamp.sim.env`).
+  damper that acts only beyond the joint speed limit, with ctrl 0 off (see :mod:`hmamp.tasks.hammer.env`).
   (Velocity gains sit in ``gainprm``: MuJoCo reads a positive ``biasprm[2]`` as a damping ratio.)
 * Table top 0.20 m below the base; wooden block 40 mm tall, nail top 30 mm above the block.
   At the home pose the striking face is about 0.27 m above the nail top; a human wind-up

@@ -10,7 +10,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector.utils import batch_space
 
-from hmamp.sim.env import EnvConfig, HammerEnv
+from hmamp.sim.env_config import EnvConfig
+
+from hmamp.tasks.hammer.env import HammerEnv
 from hmamp.sim.render import frame
 
 

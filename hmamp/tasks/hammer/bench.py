@@ -24,7 +24,8 @@ import numpy as np
 from mujoco import rollout
 
 from hmamp.progress import bar
-from hmamp.sim.env import EnvConfig, HammerEnv
+from hmamp.sim.env_config import EnvConfig
+from hmamp.tasks.hammer.env import HammerEnv
 
 
 def bench_env(num_envs: int, seconds: float, threads: int = 0, seed: int = 0, progress: bool = True,

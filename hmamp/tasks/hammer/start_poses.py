@@ -21,8 +21,8 @@ import numpy as np
 from hmamp.motion.dataset import clip_features
 from hmamp.motion.features import HEAD_POSITION, TOOL_AXIS
 from hmamp.sim import gen3
-from hmamp.sim.env import NAIL_HEAD_Z
-from hmamp.sim.scripted import solve_ik
+from hmamp.tasks.hammer.env import NAIL_HEAD_Z
+from hmamp.tasks.hammer.scripted import solve_ik
 from hmamp.sim.task_space import HeadJacobian, joint_velocities
 
 MAX_POSITION_ERROR = 0.02  # m: reference frames the arm cannot reach closer than this are dropped
@@ -122,7 +122,7 @@ def reference_start_poses(model: mujoco.MjModel, head_offsets: np.ndarray, pitch
 def motion_start_poses(model: mujoco.MjModel, env_cfg, clips, time_scale: float = 1.0) -> StartPoses:
     """The arm's poses for the frames of ``clips`` (loaded :class:`hmamp.motion.clip.Clip`; head
     >= ``MIN_HEAD_HEIGHT`` above the strike point, at the control rate), for nails across
-    ``env_cfg``'s nail region (:class:`hmamp.sim.env.EnvConfig`), with the joint velocities of the
+    ``env_cfg``'s nail region (:class:`hmamp.sim.env_config.EnvConfig`), with the joint velocities of the
     clips played ``time_scale`` times slower; the hammer pitched as ``env_cfg.start_pose_pitch``."""
     dt = env_cfg.control_dt
     frames, head_velocity, pitch_rate = [], [], []
