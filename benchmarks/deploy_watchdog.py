@@ -27,7 +27,7 @@ def one(policy, fault: str, realtime: bool) -> tuple[float, str]:
     from hmamp.deploy.sim_client import SimRobot
     from hmamp.deploy.watchdog import Watchdog
     from hmamp.sim.observation import EncoderObservation
-    from hmamp.sim.scene import load_model
+    from hmamp.tasks.hammer.scene import load_model
 
     meta, model = policy.meta, load_model()
     limits = SafetyLimits.from_sidecar(meta, (0.6, 0.0))

@@ -23,14 +23,15 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hmamp.sim import scene  # noqa: E402
+from hmamp.sim.scene import HEAD_MASS  # noqa: E402
+from hmamp.tasks.hammer import scene  # noqa: E402
 from hmamp.tasks.hammer.blows import Blows  # noqa: E402
 
 G = 9.81  # m/s^2
 NSUB = 10  # physics substeps per control step, as HammerEnv at 50 Hz
 GAP = 0.02  # m between the face and the nail head at the release
 TEXTBOOK = {"mass": 0.45, "speed": 7.0, "depth": 0.010, "duration": 2.86e-3, "force": 1100.0}
-NAIL_TOP = scene.TABLE_Z + 2 * scene.BLOCK_HALF[2] + scene.NAIL_PROTRUSION  # m, at depth 0
+NAIL_TOP = scene.NAIL_HEAD_Z  # m, at depth 0
 
 
 def drop_world() -> mujoco.MjModel:
@@ -45,7 +46,7 @@ def drop_world() -> mujoco.MjModel:
             spec.delete(element)
     head = spec.worldbody.add_body(name="head", pos=[0.6, 0.0, NAIL_TOP + face.size[2] + GAP])
     head.add_freejoint(name="head_free")
-    head.add_geom(name="hammer_head", type=mujoco.mjtGeom.mjGEOM_BOX, size=face.size, mass=scene.HEAD_MASS,
+    head.add_geom(name="hammer_head", type=mujoco.mjtGeom.mjGEOM_BOX, size=face.size, mass=HEAD_MASS,
                   solref=face.solref, solimp=face.solimp, friction=face.friction)
     spec.add_sensor(name="head_nail", type=mujoco.mjtSensor.mjSENS_CONTACT, objtype=mujoco.mjtObj.mjOBJ_GEOM,
                     objname="hammer_head", reftype=mujoco.mjtObj.mjOBJ_GEOM, refname="nail",
@@ -104,7 +105,7 @@ def drop(model: mujoco.MjModel, height: float, steps: int = 15) -> dict[str, flo
     return {
         "height": height, "speed": v_in, "impact": impact,
         # the head's whole change of momentum: from before the contact to its rebound's top speed
-        "m_dv": scene.HEAD_MASS * (r["vz"][first:].max() - r["vz"][first - 1]),
+        "m_dv": HEAD_MASS * (r["vz"][first:].max() - r["vz"][first - 1]),
         "peak": float(fz.max()), "mean_force": impact / duration if duration else float("nan"),
         "duration": duration, "depth": float(r["depth"][-1]),
         "textbook_depth": 0.5 * TEXTBOOK["mass"] * v_in**2 / TEXTBOOK["force"],

@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from hmamp.eval import evaluate as ev
-from hmamp.sim.scene import load_model
+from hmamp.tasks.hammer.scene import load_model
 
 STAGES = ("STEP", "FORWARD", "POSITION", "POS_KINEMATICS", "POS_COLLISION", "COL_BROAD", "COL_NARROW",
           "VELOCITY", "ACTUATION", "CONSTRAINT", "ADVANCE")

@@ -45,7 +45,7 @@ def parts(meta, nail_xy):
     from hmamp.deploy.safety import SafetyLayer
     from hmamp.deploy.watchdog import Watchdog
     from hmamp.sim.observation import EncoderObservation
-    from hmamp.sim.scene import load_model
+    from hmamp.tasks.hammer.scene import load_model
 
     model = load_model()
     limits = SafetyLimits.from_sidecar(meta, nail_xy)
@@ -120,7 +120,12 @@ def test_watchdog_stops_within_two_periods(policy, fault, realtime):
     assert 0.0 < ep.stop_time - fault_at["t"] <= 2 * DT
     assert np.abs(np.array(ep.trace["v_cmd"])[-1]).max() == 0.0  # braked to rest, then held
     v = np.array(ep.trace["v_cmd"])
-    assert np.all(np.abs(np.diff(v, axis=0)) <= 8.6 * DT + 1e-9)
+    # each command within the acceleration limit of the one before; where a loaded machine started
+    # a period late, the robot braked on by a period's step of its own in between (loop.coast)
+    late = np.maximum(np.diff(ep.trace["t"]) + np.array(ep.trace["compute_ms"][1:]) / 1e3 - DT, 0.0)
+    steps = 1 + np.ceil(late / DT - 1e-9)
+    over = np.abs(np.diff(v, axis=0)).max(axis=1) / (8.6 * DT * steps)
+    assert over.max() <= 1.0 + 1e-6, [(i, round(float(over[i]), 3), ep.trace["t"][i:i + 2]) for i in np.flatnonzero(over > 1.0 + 1e-6)]
     assert np.abs(v).max() > 0.5  # it was swinging when the robot went away
 
 

@@ -161,7 +161,7 @@ def test_trial_metrics_backswing_path_frame_and_time():
 
 def test_arm_mechanics_potential_energy_is_mgh_and_joint_1_turns_level():
     from hmamp.sim import gen3
-    from hmamp.sim.scene import load_model
+    from hmamp.tasks.hammer.scene import load_model
 
     mech = metrics.ArmMechanics(load_model())
     home = gen3.HOME_QPOS.astype(float)

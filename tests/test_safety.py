@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from hmamp.deploy.limits import SafetyLimits
 from hmamp.deploy.safety import SafetyLayer, brake_step
 from hmamp.sim import gen3
-from hmamp.sim.scene import load_model
+from hmamp.tasks.hammer.scene import load_model
 
 DT = 0.02
 EPS = 1e-9

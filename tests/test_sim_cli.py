@@ -11,7 +11,7 @@ from hmamp.tasks.hammer.bench import bench_sim
 
 def test_render_writes_mp4(tmp_path):
     from hmamp.sim.render import _renderer
-    from hmamp.sim.scene import load_model
+    from hmamp.tasks.hammer.scene import load_model
 
     try:
         _renderer(load_model()).close()

@@ -161,7 +161,7 @@ def test_head_jacobian_matches_mujoco():
     """The batched forward kinematics gives MuJoCo's own site Jacobian at random arm poses."""
     import mujoco
 
-    from hmamp.sim.scene import load_model
+    from hmamp.tasks.hammer.scene import load_model
     from hmamp.sim.task_space import HeadJacobian
 
     model = load_model()

@@ -6,7 +6,8 @@ import numpy as np
 from hmamp.sim import gen3
 from hmamp.sim.env_config import EnvConfig
 from hmamp.tasks.hammer.env import HammerEnv
-from hmamp.sim.scene import ASSET, KEYPOINT_SITES, load_model, scene_xml
+from hmamp.sim.scene import KEYPOINT_SITES
+from hmamp.tasks.hammer.scene import ASSET, load_model, scene_xml
 
 
 def test_model_compiles_with_named_parts():

@@ -5,7 +5,8 @@ import pytest
 
 from hmamp.motion.features import amp_features
 from hmamp.sim.env_config import EnvConfig
-from hmamp.tasks.hammer.env import NAIL_HEAD_Z, HammerEnv
+from hmamp.tasks.hammer.env import HammerEnv
+from hmamp.tasks.hammer.scene import NAIL_HEAD_Z
 from hmamp.tasks.hammer.start_poses import reference_start_poses, tool_pitch
 
 NAILS = np.array([[0.6, 0.0], [0.5, 0.15], [0.7, -0.18], [0.48, -0.05]])

@@ -18,7 +18,7 @@ from hmamp.sim.arm import make_backend
 from hmamp.sim.env_config import EnvConfig
 from hmamp.tasks.hammer.env import HammerEnv
 from hmamp.sim.env_config import check_config
-from hmamp.sim.scene import load_model
+from hmamp.tasks.hammer.scene import load_model
 from hmamp.tasks.hammer.scripted import scripted_strike_actions
 
 NAILS = np.array([[0.6, 0.0], [0.52, 0.12]])

@@ -22,7 +22,7 @@ from hmamp.deploy.watchdog import Watchdog
 from hmamp.errors import UserError
 from hmamp.fileio import write_json
 from hmamp.sim.observation import EncoderObservation
-from hmamp.sim.scene import load_model
+from hmamp.tasks.hammer.scene import load_model
 
 HOME_TOLERANCE = 0.05  # rad: the strike starts from the home pose the policy was trained from
 

@@ -14,7 +14,7 @@ import numpy as np
 from hmamp.eval import evaluate as ev
 from hmamp.eval import metrics
 from hmamp.motion.features import strike_plane_rotation
-from hmamp.sim.scene import load_model
+from hmamp.tasks.hammer.scene import load_model
 
 
 def _pivot_at_home(home) -> np.ndarray:

@@ -33,7 +33,8 @@ from hmamp.deploy import wire
 from hmamp.deploy.safety import brake_step
 from hmamp.sim import gen3
 from hmamp.tasks.hammer.env import FAILURE_CONTACTS
-from hmamp.sim.scene import TABLE_Z, load_model
+from hmamp.sim.scene import TABLE_Z
+from hmamp.tasks.hammer.scene import load_model
 
 CHUNK = 2  # physics substeps per state message (2 x 2 ms)
 NOISE_Q = 0.002  # rad, encoder noise (std)

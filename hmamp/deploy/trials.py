@@ -22,7 +22,7 @@ from hmamp.deploy.sim_client import SimRobot
 from hmamp.deploy.watchdog import Watchdog
 from hmamp.eval.metrics import BACKSWING_RISE
 from hmamp.sim.observation import EncoderObservation
-from hmamp.sim.scene import load_model
+from hmamp.tasks.hammer.scene import load_model
 
 
 def placements(meta: dict, n: int, seed: int) -> np.ndarray:

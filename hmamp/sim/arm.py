@@ -45,6 +45,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from hmamp.motion.features import HEAD
@@ -53,7 +54,7 @@ from hmamp.sim.backend import MujocoBackend, PhysicsBackend
 from hmamp.sim.env_config import EnvConfig, check_config, speed_limited
 from hmamp.sim.observation import build_observation, obs_layout
 from hmamp.sim.reference import at_velocity, scaled_into_limits, toward_target
-from hmamp.sim.scene import KEYPOINT_SITES, load_model
+from hmamp.sim.scene import KEYPOINT_SITES, scene_xml
 from hmamp.sim.task_space import HeadJacobian, joint_velocities
 from hmamp.sim.warp_backend import WarpBackend
 
@@ -84,7 +85,7 @@ class ArmEnv:
     def __init__(self, cfg: EnvConfig | None = None, seed: int = 0, backend: PhysicsBackend | None = None) -> None:
         self.cfg = cfg = check_config(cfg or EnvConfig())
         self.nsub = int(round(cfg.control_dt / cfg.timestep))
-        model = load_model()
+        model = self.load_scene()
         model.opt.timestep = cfg.timestep
         self.limited = speed_limited(cfg)
         if not self.limited:
@@ -121,6 +122,11 @@ class ArmEnv:
         self._v_ref = np.zeros((n, 7))
         self._prev_action = np.zeros((n, self.action_dim), np.float32)
         self._step = np.zeros(n, np.int64)
+
+    @staticmethod
+    def load_scene() -> mujoco.MjModel:
+        """The compiled scene: the arm alone here; a task's, with its objects, in a task."""
+        return mujoco.MjModel.from_xml_string(scene_xml())
 
     # -- reset ------------------------------------------------------------------------------
     def _randomize_dynamics(self, ids: np.ndarray) -> None:

@@ -27,6 +27,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     from hmamp.sim.env_config import EnvConfig
     from hmamp.tasks.hammer.env import HammerEnv
     from hmamp.sim.render import render_episode
+    from hmamp.tasks.hammer.scene import block_position
     from hmamp.tasks.hammer.scripted import scripted_strike_actions
 
     if not str(args.out).endswith(".mp4"):
@@ -49,7 +50,7 @@ def cmd_render(args: argparse.Namespace) -> int:
             if term[0] or trunc[0]:
                 print(f"episode ended at step {len(qpos) - 1}: success={bool(info['success'][0])} failure={bool(info['failure'][0])}")
                 break
-    path = render_episode(env, np.array(qpos), args.out, nail_pos=nail)
+    path = render_episode(env, np.array(qpos), args.out, mocap_pos=block_position(nail))
     print(f"wrote {path} ({len(qpos)} frames)")
     return 0
 

@@ -1,7 +1,6 @@
-"""The hammering scene as MJCF: a Kinova Gen3 holding a hammer, a table, a nail in a wooden block.
-
-``python -m hmamp.sim.scene`` regenerates ``assets/hammer_scene.xml`` from the figures in
-:mod:`hmamp.sim.gen3`; the package loads the shipped XML (:func:`load_model`).
+"""The arm's scene as MJCF: a Kinova Gen3 holding a hammer, a table; a task adds its objects
+(:class:`TaskObjects`; the hammer task's nail in a wooden block: :mod:`hmamp.tasks.hammer.scene`,
+which writes and loads the compiled scene).
 
 World frame = robot base frame (z up, the robot faces +x). Choices and their reasons:
 
@@ -21,49 +20,31 @@ World frame = robot base frame (z up, the robot faces +x). Choices and their rea
   ``brake_j*`` + ``governor_j*``: ``ctrl*(-c*qd) + clip(ctrl*c*qd, +-c*vmax)``, with ctrl 1 a
   damper that acts only beyond the joint speed limit, with ctrl 0 off (see :mod:`hmamp.tasks.hammer.env`).
   (Velocity gains sit in ``gainprm``: MuJoCo reads a positive ``biasprm[2]`` as a damping ratio.)
-* Table top 0.20 m below the base; wooden block 40 mm tall, nail top 30 mm above the block.
-  At the home pose the striking face is about 0.27 m above the nail top; a human wind-up
-  (head 0.5 m above the strike point) is inside the workspace.
-* Nail: a 20 g body on a vertical slide joint (``nail_depth``, m, positive = driven in, range
-  0-30 mm, stiff limit), armature 1.0, friction loss 300 N with ``solreffriction 0.01``/
-  ``solimpfriction 0.9999`` (without these a light body's friction barely resists), damping
-  150 N*s/m; its collidable part is a 40 mm tall cylinder so a fast head cannot tunnel through.
-  The block is a mocap body: each environment places its nail through ``mocap_pos``.
+* Table top 0.20 m below the base.
 * Contacts: timestep 0.002 s, implicitfast integrator, Newton solver, pyramidal cones.
   Hammer head and nail use ``solref 0.004 1`` / ``solimp 0.95 0.99 0.001`` (stiff, so an impact
   lasts milliseconds); other geoms MuJoCo's defaults. Peak force depends on these (about 2x
   between timesteps 0.002 and 0.005), so they are fixed here.
 * Contact bits: robot (links, gripper, hammer) contype 1 / conaffinity 1, environment
-  (floor, table, pedestal, block) 2 / 1, nail 4 / 1: robot-robot, robot-environment and
-  robot-nail pairs collide, environment-environment and nail-block pairs do not.
-* Sensors (order fixed, read by :mod:`hmamp.sim.backend`): keypoint positions, end-effector
-  axes, nail head, nail depth, head-nail contact (net force of head on nail, world frame),
-  failure contacts (robot-robot, robot-world, robot-block), joint motor torques.
+  (floor, table, pedestal; a task's fixtures, class ``env``) 2 / 1: robot-robot and
+  robot-environment pairs collide, environment-environment pairs do not.
+* Sensors (read by name): keypoint positions, end-effector axes, then the task's, the arm's
+  failure contacts (robot-robot, robot-world), the task's failure contacts, joint motor torques.
 """
 
 from __future__ import annotations
 
-import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from hmamp.fileio import write_text
 from hmamp.sim import gen3
-
-ASSET = Path(__file__).resolve().parent / "assets" / "hammer_scene.xml"
 
 TIMESTEP = 0.002  # s
 TABLE_Z = -0.20  # table top below the robot base, m
-BLOCK_HALF = (0.05, 0.05, 0.02)  # wooden block half sizes, m
-NAIL_PROTRUSION = 0.030  # nail top above the block top at depth 0, m
-NAIL_LENGTH = 0.040  # collidable nail cylinder, m
-NAIL_RADIUS = 0.008  # m
-NAIL_DEPTH_MAX = 0.030  # m
-NAIL_FRICTIONLOSS = 300.0  # N
-NAIL_DAMPING = 150.0  # N*s/m
 ARMATURE = (0.1, 0.1, 0.1, 0.1, 0.05, 0.05, 0.05)  # kg*m^2
 LINK_RADIUS = (0.045, 0.045, 0.045, 0.045, 0.038, 0.038, 0.038)  # capsule radius, m
 BRAKE_DAMPING = (800.0, 800.0, 800.0, 800.0, 200.0, 200.0, 200.0)  # N*m*s/rad beyond vmax
@@ -73,6 +54,21 @@ HEAD_MASS = 0.45
 GRASP_FROM_FLANGE = 0.13  # m along the tool axis
 GRASP_FROM_BUTT = 0.06  # m along the handle
 KEYPOINT_SITES = ("kp_pivot", "kp_elbow", "kp_wrist", "grasp", "handle", "mid", "head")
+
+
+@dataclass(frozen=True)
+class TaskObjects:
+    """What a task adds to the arm's scene, as MJCF fragments (indented as the scene's)."""
+
+    model_name: str = "hmamp_arm"
+    bodies: str = ""  # worldbody elements after the robot
+    sensors: tuple[str, ...] = ()  # after the arm's keypoint and end-effector sensors
+    contact_sensors: tuple[str, ...] = ()  # the task's failure contacts, after the arm's own
+    qpos: str = ""  # the home keyframe's values of the task's joints, after the arm's
+    mocap: str = ""  # the home keyframe's mocap attributes (mpos, mquat)
+
+
+ARM_ONLY = TaskObjects()
 
 
 def _f(v) -> str:
@@ -134,18 +130,17 @@ def _hammer_quat_in_gripper() -> np.ndarray:
 
 
 def _build(hammer_quat: np.ndarray) -> mujoco.MjModel:
-    return mujoco.MjModel.from_xml_string(scene_xml(hammer_quat))
+    return mujoco.MjModel.from_xml_string(scene_xml(ARM_ONLY, hammer_quat))
 
 
-def scene_xml(hammer_quat: np.ndarray | None = None) -> str:
-    """The full MJCF text. ``hammer_quat`` defaults to the orientation that puts the hammer
-    face-down along +x at the home pose."""
+def scene_xml(task: TaskObjects = ARM_ONLY, hammer_quat: np.ndarray | None = None) -> str:
+    """The full MJCF text of the arm's scene with ``task``'s objects. ``hammer_quat`` defaults
+    to the orientation that puts the hammer face-down along +x at the home pose."""
     if hammer_quat is None:
         hammer_quat = _hammer_quat_in_gripper()
     body_lines: list[str] = []
     ind = "    "
     depth = 2
-    bx, by, bz = BLOCK_HALF
     body_lines.append(ind * depth + '<body name="base_link" childclass="robot" gravcomp="1">')
     body_lines.append(ind * (depth + 1) + f'<inertial pos="{_f(gen3.BASE_COM)}" mass="{gen3.BASE_MASS}" fullinertia="{_f(gen3.BASE_INERTIA)}"/>')
     body_lines.append(ind * (depth + 1) + f'<geom name="base_link" type="cylinder" size="0.05 {gen3.JOINTS[0].xyz[2] / 2:.6g}" pos="0 0 {gen3.JOINTS[0].xyz[2] / 2:.6g}"/>')
@@ -205,16 +200,16 @@ def scene_xml(hammer_quat: np.ndarray | None = None) -> str:
     sensors += [
         '    <framexaxis name="ee_x" objtype="site" objname="ee"/>',
         '    <frameyaxis name="ee_y" objtype="site" objname="ee"/>',
-        '    <framepos name="nail_head" objtype="site" objname="nail_head"/>',
-        '    <jointpos name="nail_depth" joint="nail_depth"/>',
-        '    <contact name="head_nail" geom1="hammer_head" geom2="nail" data="found force" reduce="netforce"/>',
+        *task.sensors,
         '    <contact name="self_contact" subtree1="shoulder_link" subtree2="base_link" data="found"/>',
         '    <contact name="world_contact" subtree1="shoulder_link" body2="world" data="found"/>',
-        '    <contact name="block_contact" subtree1="shoulder_link" body2="nail_block" data="found"/>',
+        *task.contact_sensors,
     ]
     sensors += [f'    <jointactuatorfrc name="tau_{j.name}" joint="{j.name}"/>' for j in gen3.JOINTS]
-    nail_z0 = 2 * bz + NAIL_PROTRUSION  # nail top above the table at depth 0
-    return f"""<mujoco model="hmamp_hammer">
+    bodies = f"\n{task.bodies}" if task.bodies else ""
+    qpos = f"{_f(gen3.HOME_QPOS)} {task.qpos}".strip()
+    mocap = f" {task.mocap}" if task.mocap else ""
+    return f"""<mujoco model="{task.model_name}">
   <!-- generated by hmamp/sim/scene.py from Kinova's GEN3_URDF_V12 figures; do not edit -->
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{TIMESTEP}" integrator="implicitfast" solver="Newton" cone="pyramidal" gravity="0 0 -9.81"/>
@@ -242,18 +237,7 @@ def scene_xml(hammer_quat: np.ndarray | None = None) -> str:
     <geom name="floor" class="env" type="plane" size="3 3 0.1" pos="0 0 -0.75" material="grid"/>
     <geom name="pedestal" class="env" type="cylinder" size="0.08 {(0.75 - 0.001) / 2:.6g}" pos="0 0 {-(0.75 + 0.001) / 2:.6g}" rgba="0.3 0.3 0.3 1"/>
     <geom name="table" class="env" type="box" size="0.45 0.6 0.02" pos="0.65 0 {TABLE_Z - 0.02}" material="table"/>
-{robot}
-    <body name="nail_block" mocap="true" pos="0.6 0 {TABLE_Z}">
-      <geom name="block" class="env" type="box" size="{bx} {by} {bz}" pos="0 0 {bz}" material="wood"/>
-      <body name="nail" pos="0 0 {nail_z0}">
-        <joint name="nail_depth" type="slide" axis="0 0 -1" range="0 {NAIL_DEPTH_MAX}" armature="1.0" damping="{NAIL_DAMPING}"
-               frictionloss="{NAIL_FRICTIONLOSS}" solreffriction="0.01 1" solimpfriction="0.9999 0.9999 0.001"
-               solreflimit="0.004 1" solimplimit="0.99 0.999 0.001"/>
-        <geom name="nail" type="cylinder" size="{NAIL_RADIUS} {NAIL_LENGTH / 2}" pos="0 0 {-NAIL_LENGTH / 2}" mass="0.02"
-              contype="4" conaffinity="1" solref="0.004 1" solimp="0.95 0.99 0.001" rgba="0.8 0.8 0.85 1"/>
-        <site name="nail_head" pos="0 0 0" size="0.004"/>
-      </body>
-    </body>
+{robot}{bodies}
   </worldbody>
   <contact>
     <!-- the base is welded to the world, so MuJoCo's parent-child filter does not apply -->
@@ -266,21 +250,12 @@ def scene_xml(hammer_quat: np.ndarray | None = None) -> str:
 {chr(10).join(sensors)}
   </sensor>
   <keyframe>
-    <key name="home" qpos="{_f(gen3.HOME_QPOS)} 0" act="{_f(gen3.HOME_QPOS)}" mpos="0.6 0 {TABLE_Z}" mquat="1 0 0 0"/>
+    <key name="home" qpos="{qpos}" act="{_f(gen3.HOME_QPOS)}"{mocap}/>
   </keyframe>
 </mujoco>
 """
 
 
-def write_asset(path: Path = ASSET) -> Path:
-    write_text(path, scene_xml())
-    return path
-
-
-def load_model(path: Path | None = None) -> mujoco.MjModel:
-    """Compile the shipped scene (or an MJCF file with the same names)."""
-    return mujoco.MjModel.from_xml_path(str(path or ASSET))
-
-
-if __name__ == "__main__":
-    print(write_asset(Path(sys.argv[1]) if len(sys.argv) > 1 else ASSET))
+def load_model(path: str | Path) -> mujoco.MjModel:
+    """Compile a scene file (a task's, :func:`hmamp.tasks.hammer.scene.load_model`)."""
+    return mujoco.MjModel.from_xml_path(str(path))

@@ -15,11 +15,11 @@ from hmamp.motion.features import HEAD
 from hmamp.sim.arm import ArmEnv, sensor_slice
 from hmamp.sim.env_config import EnvConfig
 from hmamp.sim.backend import PhysicsBackend
-from hmamp.sim.scene import BLOCK_HALF, NAIL_PROTRUSION, TABLE_Z
+from hmamp.sim.scene import TABLE_Z
 from hmamp.tasks.hammer import rewards
 from hmamp.tasks.hammer.blows import Blows
+from hmamp.tasks.hammer.scene import load_model
 
-NAIL_HEAD_Z = TABLE_Z + 2 * BLOCK_HALF[2] + NAIL_PROTRUSION  # nail head height at depth 0, m
 FAILURE_CONTACTS = ("self", "table", "block")  # the arm on its base; arm or hammer on the table; on the nail block
 
 
@@ -28,6 +28,10 @@ class HammerEnv(ArmEnv):
 
     FRICTION_GEOMS = ("hammer_head", "nail")
     rewards = rewards  # the task's reward and style payout rule, for the learner
+
+    @staticmethod
+    def load_scene():
+        return load_model()
 
     def __init__(self, cfg: EnvConfig | None = None, seed: int = 0, backend: PhysicsBackend | None = None) -> None:
         super().__init__(cfg, seed, backend)

@@ -21,7 +21,7 @@ import numpy as np
 from hmamp.motion.dataset import clip_features
 from hmamp.motion.features import HEAD_POSITION, TOOL_AXIS
 from hmamp.sim import gen3
-from hmamp.tasks.hammer.env import NAIL_HEAD_Z
+from hmamp.tasks.hammer.scene import NAIL_HEAD_Z
 from hmamp.tasks.hammer.scripted import solve_ik
 from hmamp.sim.task_space import HeadJacobian, joint_velocities
 
