@@ -32,8 +32,7 @@ def clone() -> TrainConfig:
       actor at a low rate (2e-5) with a small exploration noise (std 0.1, correlated across
       steps), the critic at its own 5e-4 (``ppo.critic_learning_rate``); after each PPO update
       one weak cloning step (1e-5, ``bc.anchor_steps``). The RL-noAMP baseline has no clone
-      (:func:`hmamp.learn.config.rl_noamp`). Without the warm start no recipe we measured found
-      the wind-up and the strike together within 10 minutes (docs/EXPERIMENTS.md);
+      (:func:`hmamp.learn.config.rl_noamp`);
     * actions are the hammer head's velocity and the hammer's angular velocity
       (``env.action_mode = "cartesian"``), turned into joint motion under the Gen3's limits;
     * the discriminator sees the head's path relative to the nail over 40 frames
@@ -62,40 +61,32 @@ def clone() -> TrainConfig:
 def prior() -> TrainConfig:
     """The motion prior alone (SPEC 5): the clips reach the policy only through the style reward.
 
-    No cloning, no anchor, no reward computed from the clips but the discriminator's. What makes
-    it tractable on a CPU, each an option of the AMP literature or of SPEC 3:
+    No cloning, no anchor, no reward computed from the clips but the discriminator's. On top of
+    SPEC 5, each an option of the AMP literature or of SPEC 3:
 
     * reference state initialisation: half of the training episodes start at a random frame of a
       clip, moving with the clip's velocities (``env.start_pose_fraction``,
       ``env.start_pose_velocity``); evaluation always starts from the home pose;
     * a blow on the beat (``env.strike_after_steps = 75``, 1.5 s): a knock before it is a
-      failure; the style is paid every step before the beat and, after it, only at the knock
-      that ends the episode, at the episode's mean for the rest of it (``style_payout = "beat"``).
-      Paid every step all along, the style made the arm hold its wind-up and never strike; paid
-      only at the knock, the arm struck straight down (docs/EXPERIMENTS.md);
-    * the discriminator judges the arm and the tool (all 17 ``amp_features``: segment and tool
-      directions and angles, and the head's place) over 10 frames, the clips played 5x slower:
-      at 3x the robot's downswing, held to the Gen3's speed limits, lost the wind-up to the knock;
+      failure; the style is paid every step before the beat and after it only at the knock that
+      ends the episode (``style_payout = "beat"``, :mod:`hmamp.tasks.hammer.rewards`);
+    * the discriminator judges the arm and the tool (all 17 ``amp_features``) over 10 frames, the
+      clips played 5x slower (within the Gen3's speed limits);
     * actions are the head's twist (``env.action_mode = "cartesian"``) with exploration noise
-      correlated across steps; the goal reward rebalanced as in ``clone``, the knock
-      undiscounted over the whole episode (``env.force_budget_steps``), and an aim term
-      (``env.w_aim``: the head held over the nail is paid, so the strike from there lands on it);
-    * 256 envs, and a discriminator held short of saturation (``amp.max_margin = 1.3``: a
-      discriminator step is skipped while its batch already tells clips from policy by more);
-    * a value head per reward, goal and style, their advantages mixed 5 : 3
-      (``ppo.style_share = 0.375``);
-    * looks every 50 iterations keep the best checkpoint (``look``, :mod:`hmamp.eval.looks`):
-      a run meets the knock and the wind-up together and may trade the wind-up away after.
+      correlated across steps; the goal reward rebalanced as in ``clone``, the knock undiscounted
+      over the whole episode (``env.force_budget_steps``), and the aim term (``env.w_aim``);
+    * 256 envs, a discriminator step skipped while its batch already tells clips from policy by
+      more than ``amp.max_margin``;
+    * a value head per reward, goal and style, their advantages mixed 5 : 3 (``ppo.style_share``);
+    * looks every 50 iterations keep the best checkpoint (``look``, :mod:`hmamp.eval.looks`).
 
-    What each choice measured, the share of seeds that reach the skill and the options that
-    measured no better: docs/EXPERIMENTS.md.
+    Why each, and what the options that lost measured: docs/EXPERIMENTS.md.
     """
     # 1600 iterations (9.8 M env steps): past where the held-out runs met the skill (docs/EXPERIMENTS.md)
     cfg = TrainConfig(num_iterations=1600, env=EnvConfig(
         num_envs=256, w_force=200.0, w_distance=1.0, force_scale=FORCE_SCALE, action_mode="cartesian",
         force_budget_steps=150, strike_after_steps=75, start_pose_fraction=0.5, start_pose_velocity=True, w_aim=1.0))
     cfg.motion.features, cfg.motion.history, cfg.motion.time_scale = "all", 10, 5.0
-    # a weaker penalty and a faster discriminator saturated it early (docs/EXPERIMENTS.md)
     cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 40.0, 2e-5, 1
     cfg.amp.max_margin = 1.3
     cfg.look.every = 50
