@@ -154,14 +154,19 @@ def test_sessions_servoing_mode_and_close():
         ("disconnect", "TCPTransport"), ("disconnect", "UDPTransport")]
 
 
+def first_state(robot):
+    """The adapter's first feedback (within a second)."""
+    deadline = time.monotonic() + 1.0
+    while robot.read_state() is None and time.monotonic() < deadline:
+        robot.wait(deadline)
+    return robot.read_state()
+
+
 def test_speeds_sent_in_degrees_within_limits():
     k = StandIn()
     robot = KortexRobot("10.0.0.2", api=k.api)
     try:
-        deadline = time.monotonic() + 1.0
-        while robot.read_state() is None and time.monotonic() < deadline:
-            robot.wait(deadline)
-        state = robot.read_state()
+        state = first_state(robot)
         np.testing.assert_allclose(state.q, gen3.HOME_QPOS, atol=1e-9)  # 0-360 deg read back as the home pose
         robot.send(state.q, np.r_[0.2, 0, 0, 0, 0, 0, 0])
         (_, entries), = [c for c in k.calls if c[0] == "SendJointSpeedsCommand"]
@@ -182,10 +187,7 @@ def test_a_starved_loop_finds_the_arm_braking_on_its_last_speeds():
     k = StandIn()
     robot = KortexRobot("10.0.0.2", api=k.api)
     try:
-        deadline = time.monotonic() + 1.0
-        while robot.read_state() is None and time.monotonic() < deadline:
-            robot.wait(deadline)
-        q = robot.read_state().q
+        q = first_state(robot).q
         for _ in range(6):
             robot.send(q, np.full(7, 0.9))  # ramps up at a_max * dt a command
         n = len(k.sent())
