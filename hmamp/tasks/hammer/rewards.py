@@ -64,9 +64,6 @@ def goal_terms(cfg: EnvConfig, step: np.ndarray, peak_force: np.ndarray, knock: 
     return terms, reward, budget, rest
 
 
-STYLE_PAYOUTS = ("step", "beat", "knock")
-
-
 def style_paid_each_step(payout: str, episode_step: np.ndarray, cfg: EnvConfig) -> torch.Tensor:
     """Which transitions (at ``episode_step``, (T, N)) are paid their own ``r_s``: all (``step``),
     those before the beat ``strike_after_steps`` (``beat``), none (``knock``)."""
