@@ -81,112 +81,162 @@ def run_episode(robot: Robot, policy, action_map, safety: SafetyLayer, observer,
     latency, blind to disturbances, which the tracking-error watchdog then has to catch), or the
     ``"measured"`` joints. On the perturbed sim robot the reference knocked in 50 of 50 trials,
     the measured joints in 44 of 50 (misses beside the nail at 40-60 ms latency). A dry run
-    always observes the reference.
+    always observes the reference. ``knock_force``: N on the nail that ends the strike.
     """
     if observe not in ("measured", "reference"):
         raise ValueError(f"observe must be 'measured' or 'reference', got {observe!r}")
-    dt = watchdog.dt
-    ep = Episode()
-    t_end = time.monotonic() + first_state_timeout
-    state = robot.read_state()
-    while state is None and time.monotonic() < t_end:
-        robot.wait(t_end)
-        state = robot.read_state()
-    if state is None:
-        raise RobotError("no state from the robot")
-    safety.enable(state.q, state.qd)
-    prev_action = np.zeros(policy.action_dim, np.float32)
-    step, held, last_start, last_sent = 0, 0, None, None
-    t0 = next_tick = time.monotonic()
-
-    def stop(reason: str, now: float) -> None:
-        if not safety.stopping:
-            safety.stop(reason)
-            ep.stop_reason, ep.stop_time = reason, now
-            ep.events.append({"t": round(now - t0, 6), "step": step, "kind": "stop", "detail": reason})
-
+    loop = _Strike(robot, policy, action_map, safety, observer, nail, watchdog, dry_run, operator, observe)
+    loop.begin(first_state_timeout)
     while True:
-        # sleep until the period starts, watching for a stale robot meanwhile
+        state = loop.wait_for_period()
+        start, late = loop.start_period(state)
+        action, q_des = loop.decide(state)
+        cmd = loop.command(q_des, start)
+        sent = loop.send(cmd)
+        force = loop.record(state, start, late, sent, action, q_des, cmd)
+        if loop.end_period(force, sent, start, late, episode_steps, knock_force):
+            return loop.ep
+
+
+class _Strike:
+    """What :func:`run_episode` carries from one period to the next, one method per stage of a period."""
+
+    def __init__(self, robot: Robot, policy, action_map, safety: SafetyLayer, observer, nail: np.ndarray,
+                 watchdog: Watchdog, dry_run: bool, operator: Operator | None, observe: str):
+        self.robot, self.policy, self.action_map, self.safety = robot, policy, action_map, safety
+        self.observer, self.nail, self.watchdog, self.dt = observer, nail, watchdog, watchdog.dt
+        self.dry_run, self.operator, self.observe = dry_run, operator, observe
+        self.ep = Episode()
+        self.prev_action = np.zeros(policy.action_dim, np.float32)
+        self.step, self.held, self.last_start, self.last_sent = 0, 0, None, None
+
+    def begin(self, timeout: float) -> None:
+        """Wait up to ``timeout`` s for the robot's first state; the safety layer starts from it."""
+        t_end = time.monotonic() + timeout
+        state = self.robot.read_state()
+        while state is None and time.monotonic() < t_end:
+            self.robot.wait(t_end)
+            state = self.robot.read_state()
+        if state is None:
+            raise RobotError("no state from the robot")
+        self.safety.enable(state.q, state.qd)
+        self.t0 = self.next_tick = time.monotonic()
+
+    def stop(self, reason: str, now: float) -> None:
+        if not self.safety.stopping:
+            self.safety.stop(reason)
+            self.ep.stop_reason, self.ep.stop_time = reason, now
+            self.ep.events.append({"t": round(now - self.t0, 6), "step": self.step, "kind": "stop", "detail": reason})
+
+    def wait_for_period(self):
+        """Sleep until the period starts, watching for a stale robot meanwhile; the latest state."""
         while True:
             now = time.monotonic()
-            state = robot.read_state()
-            why = watchdog.state(state, now)
-            if why and not safety.stopping:
-                stop(why, now)
-                break
-            if now >= next_tick:
-                break
-            robot.wait(next_tick if state is None else min(next_tick, state.stamp + watchdog.stale_after + 1e-4))
+            state = self.robot.read_state()
+            why = self.watchdog.state(state, now)
+            if why and not self.safety.stopping:
+                self.stop(why, now)
+                return state
+            if now >= self.next_tick:
+                return state
+            stale_at = state.stamp + self.watchdog.stale_after + 1e-4 if state is not None else self.next_tick
+            self.robot.wait(min(self.next_tick, stale_at))
+
+    def start_period(self, state) -> tuple[float, float]:
+        """The period's start (monotonic s) and how late it is (s); the lateness, operator and
+        tracking-error checks."""
         start = time.monotonic()
-        late = start - next_tick
-        if last_start is not None:
-            ep.periods.append(start - last_start)
-        ep.lateness.append(max(0.0, late))
-        last_start = start
-        why = watchdog.lateness(late)
+        late = start - self.next_tick
+        if self.last_start is not None:
+            self.ep.periods.append(start - self.last_start)
+        self.ep.lateness.append(max(0.0, late))
+        self.last_start = start
+        why = self.watchdog.lateness(late)
         if why:
-            stop(why, start)
-        if operator is not None and operator.stop_requested:
-            stop("operator stop", start)
-        fresh = state is not None and watchdog.state(state, start) is None
-        q_meas = state.q if state is not None else np.full(7, np.nan)
-        if fresh and not dry_run and not safety.stopping:
-            why = watchdog.tracking(q_meas, safety.q)
+            self.stop(why, start)
+        if self.operator is not None and self.operator.stop_requested:
+            self.stop("operator stop", start)
+        fresh = state is not None and self.watchdog.state(state, start) is None
+        if fresh and not self.dry_run and not self.safety.stopping:
+            why = self.watchdog.tracking(state.q, self.safety.q)
             if why:
-                stop(why, start)
-        action = np.full(policy.action_dim, np.nan)
-        q_des = None
-        if not safety.stopping:
-            # dry run: nothing is sent, so observe the commanded reference as if the arm followed it
-            q_obs, qd_obs = (safety.q, safety.v) if dry_run or observe == "reference" else (state.q, state.qd)
-            action = policy.act(observer(q_obs, qd_obs, nail, prev_action, step))
-            why = watchdog.action(action)
-            if why:
-                stop(why, time.monotonic())
-            else:
-                q_des, _ = action_map.step(action, safety.q, safety.v)
-                prev_action = action.astype(np.float32)
-        if last_sent is not None and not dry_run:
+                self.stop(why, start)
+        return start, late
+
+    def decide(self, state) -> tuple[np.ndarray, np.ndarray | None]:
+        """The policy's action and the joint set point (rad) it maps to; NaN and None once stopping."""
+        action = np.full(self.policy.action_dim, np.nan)
+        if self.safety.stopping:
+            return action, None
+        # dry run: nothing is sent, so observe the commanded reference as if the arm followed it
+        reference = self.dry_run or self.observe == "reference"
+        q_obs, qd_obs = (self.safety.q, self.safety.v) if reference else (state.q, state.qd)
+        action = self.policy.act(self.observer(q_obs, qd_obs, self.nail, self.prev_action, self.step))
+        why = self.watchdog.action(action)
+        if why:
+            self.stop(why, time.monotonic())
+            return action, None
+        q_des, _ = self.action_map.step(action, self.safety.q, self.safety.v)
+        self.prev_action = action.astype(np.float32)
+        return action, q_des
+
+    def command(self, q_des: np.ndarray | None, start: float):
+        """The safety layer's command toward ``q_des`` (None: brake to rest); its events into the trace."""
+        if self.last_sent is not None and not self.dry_run:
             # past its period the robot has been braking along the last command: start from there
-            safety.coast(time.monotonic() - last_sent - dt)
-        cmd = safety.filter(q_des)
-        for kind, detail in safety.events:
+            self.safety.coast(time.monotonic() - self.last_sent - self.dt)
+        cmd = self.safety.filter(q_des)
+        for kind, detail in self.safety.events:
             if kind != "stop":
-                ep.events.append({"t": round(start - t0, 6), "step": step, "kind": kind, "detail": detail})
-        safety.events.clear()
-        if not dry_run:
-            early = last_sent + (1.0 - SEND_SLACK) * dt - time.monotonic() if last_sent is not None else 0.0
+                self.ep.events.append({"t": round(start - self.t0, 6), "step": self.step, "kind": kind, "detail": detail})
+        self.safety.events.clear()
+        return cmd
+
+    def send(self, cmd) -> float:
+        """Send ``cmd`` (not on a dry run), never two within a period; the monotonic s it left."""
+        if not self.dry_run:
+            early = self.last_sent + (1.0 - SEND_SLACK) * self.dt - time.monotonic() if self.last_sent is not None else 0.0
             if early > 0:  # never two commands within a period (after a stall)
                 time.sleep(early)
             try:
-                robot.send(cmd.q, cmd.v)
+                self.robot.send(cmd.q, cmd.v)
             except RobotError as e:
-                stop(f"robot link lost: {e}", time.monotonic())
-            last_sent = time.monotonic()
+                self.stop(f"robot link lost: {e}", time.monotonic())
+            self.last_sent = time.monotonic()
         sent = time.monotonic()
-        if sent > next_tick + dt:
-            ep.deadline_misses += 1
+        if sent > self.next_tick + self.dt:
+            self.ep.deadline_misses += 1
+        return sent
+
+    def record(self, state, start: float, late: float, sent: float, action, q_des, cmd) -> float:
+        """One row of the trace; the force on the nail (N, NaN without a state)."""
+        nan7 = np.full(7, np.nan)
         force = float(state.force) if state is not None else float("nan")
-        ep.add(t=round(start - t0, 6), late=late, age=(start - state.stamp) if state is not None else float("nan"),
-               q=q_meas, qd=state.qd if state is not None else np.full(7, np.nan), action=action,
-               q_des=q_des if q_des is not None else np.full(7, np.nan), q_cmd=cmd.q, v_cmd=cmd.v,
-               braking=int(cmd.braking), blend=cmd.blend, force=force, compute_ms=(sent - start) * 1e3)
-        step += 1
-        if not safety.stopping:
+        self.ep.add(t=round(start - self.t0, 6), late=late, age=(start - state.stamp) if state is not None else float("nan"),
+                    q=state.q if state is not None else nan7, qd=state.qd if state is not None else nan7,
+                    action=action, q_des=q_des if q_des is not None else nan7, q_cmd=cmd.q, v_cmd=cmd.v,
+                    braking=int(cmd.braking), blend=cmd.blend, force=force, compute_ms=(sent - start) * 1e3)
+        return force
+
+    def end_period(self, force: float, sent: float, start: float, late: float, episode_steps: int,
+                   knock_force: float) -> bool:
+        """A knock or the time up stops the strike; True once the arm has been held at rest."""
+        self.step += 1
+        if not self.safety.stopping:
             if np.isfinite(force) and force >= knock_force:
-                ep.knocked = True
-                stop("knock: end of the strike", sent)
-            elif step >= episode_steps:
-                stop("episode time up", sent)
-        if safety.stopping and safety.at_rest:
-            held += 1
-            if held > HOLD_PERIODS:
-                break
+                self.ep.knocked = True
+                self.stop("knock: end of the strike", sent)
+            elif self.step >= episode_steps:
+                self.stop("episode time up", sent)
+        if self.safety.stopping and self.safety.at_rest:
+            self.held += 1
+            if self.held > HOLD_PERIODS:
+                return True
         # a period that started late by more than RESYNC_LATE starts the schedule afresh: catching
         # up would send two commands a few ms apart, and the robot's set point would jump ahead
         # by the period the second one skips (the robot brakes on along the last command meanwhile)
-        next_tick = start + dt if late > RESYNC_LATE * dt else next_tick + dt
-    return ep
+        self.next_tick = start + self.dt if late > RESYNC_LATE * self.dt else self.next_tick + self.dt
+        return False
 
 
 def timing_summary(periods, lateness, dt: float, misses: int) -> dict:

@@ -30,8 +30,8 @@ from hmamp.motion.pose import (BODY_ROLES, MEDIAPIPE_LANDMARKS, MediaPipePoseDet
                                resolve_pose_model)
 from hmamp.motion.retarget import CLIP_FPS, retarget
 from hmamp.motion.swing import find_swing
-from hmamp.motion.tool_track import (FRAME_STATUS, TOOL_ROLES, tool_from_markers, tool_from_points,  # noqa: F401
-                                     track_tool_markers)
+from hmamp.motion.tool_track import (FRAME_STATUS, TOOL_ROLES, ToolTrack, tool_from_markers,  # noqa: F401
+                                     tool_from_points, track_tool_markers)
 from hmamp.motion.tracking import PointTracker, TrackerParams, fill_gaps, frames_text, lost_runs
 from hmamp.progress import bar
 
@@ -188,25 +188,10 @@ class Extraction:
     report: dict = field(default_factory=dict)
 
 
-def extract(video: str | Path, tool_points: np.ndarray, detector: PoseDetector, *, arm: str = "auto",
-            name: str | None = None, max_gap: int = 5, min_visibility: float = 0.5, fps: float | None = None,
-            crop: bool = True, params: TrackerParams | None = None, tool_markers: str | None = None,
-            marker_ids: Sequence[int] | None = None, clip_fps: float | None = CLIP_FPS,
-            progress: bool = True) -> Extraction:
-    """Run pose detection and tool tracking over ``video`` and retarget the result to a clip.
-
-    ``tool_markers``: the ArUco / AprilTag dictionary of the markers on the tool (their pose in
-    each frame carries the tool points); None tracks the tool points themselves. ``fps``: the
-    true capture rate (slow motion), overriding the container's. Raises a UserError, writing
-    nothing, when the tool was lost for more than ``max_gap`` frames during the swing.
-    """
-    info = open_video(video, fps)
-    where = str(info.path)
-    tool = np.asarray(tool_points, dtype=np.float64).reshape(len(TOOL_ROLES), 2)
-    w, h = info.size
-    for role, (x, y) in zip(TOOL_ROLES, tool):
-        if not (0 <= x <= w - 1 and 0 <= y <= h - 1):
-            raise UserError(f"tool point {role!r} ({x:g}, {y:g}) is outside the {w}x{h} frame", "--tool-points")
+def _track_video(info, tool: np.ndarray, detector: PoseDetector, tool_markers: str | None,
+                 marker_ids: Sequence[int] | None, params: TrackerParams | None, max_gap: int,
+                 progress: bool) -> tuple[list[PoseFrame | None], ToolTrack]:
+    """The person's pose in every frame and the tool's track (pixels) over the whole video."""
     frames = iter_frames(info.path)
     first = next(frames)
     poses: list[PoseFrame | None] = []
@@ -230,16 +215,45 @@ def extract(video: str | Path, tool_points: np.ndarray, detector: PoseDetector, 
         frames.close()
         detector.close()
     if not any(p is not None for p in poses):
-        raise UserError("no person found in any frame", where)
-    side = choose_side(poses, arm)
-    side_name = next(p for p in poses if p is not None).sides[side]
+        raise UserError("no person found in any frame", str(info.path))
+    return poses, (tool_from_markers(marks, tool, max_gap) if tool_markers
+                   else tool_from_points(tracker, tool_track, max_gap))
+
+
+def _arm_points(poses: Sequence[PoseFrame | None], side: int, min_visibility: float) -> np.ndarray:
+    """``(frames, 4, 2)`` pixels of the chosen side's hip, shoulder, elbow and wrist; NaN where unseen."""
     body = np.full((len(poses), 4, 2), np.nan)
     for t, p in enumerate(poses):
         if p is not None:
             seen = p.visibility[side, :4] >= min_visibility
             body[t, seen] = p.image_xy[side, :4][seen]
+    return body
+
+
+def extract(video: str | Path, tool_points: np.ndarray, detector: PoseDetector, *, arm: str = "auto",
+            name: str | None = None, max_gap: int = 5, min_visibility: float = 0.5, fps: float | None = None,
+            crop: bool = True, params: TrackerParams | None = None, tool_markers: str | None = None,
+            marker_ids: Sequence[int] | None = None, clip_fps: float | None = CLIP_FPS,
+            progress: bool = True) -> Extraction:
+    """Run pose detection and tool tracking over ``video`` and retarget the result to a clip.
+
+    ``tool_markers``: the ArUco / AprilTag dictionary of the markers on the tool (their pose in
+    each frame carries the tool points); None tracks the tool points themselves. ``fps``: the
+    true capture rate (slow motion), overriding the container's. Raises a UserError, writing
+    nothing, when the tool was lost for more than ``max_gap`` frames during the swing.
+    """
+    info = open_video(video, fps)
+    where = str(info.path)
+    tool = np.asarray(tool_points, dtype=np.float64).reshape(len(TOOL_ROLES), 2)
+    w, h = info.size
+    for role, (x, y) in zip(TOOL_ROLES, tool):
+        if not (0 <= x <= w - 1 and 0 <= y <= h - 1):
+            raise UserError(f"tool point {role!r} ({x:g}, {y:g}) is outside the {w}x{h} frame", "--tool-points")
+    poses, tt = _track_video(info, tool, detector, tool_markers, marker_ids, params, max_gap, progress)
+    side = choose_side(poses, arm)
+    side_name = next(p for p in poses if p is not None).sides[side]
+    body = _arm_points(poses, side, min_visibility)
     n = len(poses)
-    tt = tool_from_markers(marks, tool, max_gap) if tool_markers else tool_from_points(tracker, tool_track, max_gap)
     tool_px, tool_filled, lost_tool, report_tool = tt.points, tt.filled, ~tt.seen, tt.report
     still_lost = ~np.isfinite(tool_filled).all(axis=(1, 2))
     status = np.where(~lost_tool, 0, np.where(still_lost, 2, 1))
