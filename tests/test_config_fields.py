@@ -1,11 +1,14 @@
-"""Every config field is one a preset, a benchmark or a documented user option uses: the list
-below is the whole config, and each field is documented in its class's docstring."""
+"""Every config field is one a preset or a documented user option uses: the list below is the
+whole config, each field is documented in its class's docstring, and docs/CONFIG.md gives each
+one's default, the presets that change it and, where none does, when a user would."""
 
 from __future__ import annotations
 
 import dataclasses
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import yaml
@@ -13,6 +16,7 @@ import yaml
 from hmamp import config as config_io
 from hmamp.errors import UserError
 from hmamp.learn.config import TrainConfig
+from hmamp.learn.presets import PRESETS
 from hmamp.learn.train import load_config
 
 FIELDS = {
@@ -54,6 +58,47 @@ def test_every_field_is_listed_and_documented(section, cls):
     doc = cls.__doc__ or ""
     undocumented = [n for n in names if f"    {n}:" not in doc]
     assert not undocumented, f"{cls.__name__} docstring lacks {undocumented}"
+
+
+def leaves(d: dict, prefix: str = ""):
+    for k, v in d.items():
+        if isinstance(v, dict):
+            yield from leaves(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}", v
+
+
+DEFAULTS = dict(leaves(config_io.to_dict(TrainConfig())))
+PRESET_VALUES = {name: dict(leaves(config_io.to_dict(make()))) for name, make in PRESETS.items()}
+ROW = re.compile(r"^\| `([\w.]+)` \| `(.*)` \| (.*) \| (.*) \|$")
+
+
+def config_page_rows() -> dict[str, tuple[str, str, str]]:
+    rows: dict[str, tuple[str, str, str]] = {}
+    for line in (Path(__file__).resolve().parents[1] / "docs" / "CONFIG.md").read_text().splitlines():
+        m = ROW.match(line)
+        if m:
+            assert m[1] not in rows, f"docs/CONFIG.md lists {m[1]} twice"
+            rows[m[1]] = (m[2], m[3].strip(), m[4].strip())
+    return rows
+
+
+def test_the_config_page_gives_every_option_its_default_presets_and_use():
+    rows = config_page_rows()
+    assert sorted(rows) == sorted(DEFAULTS), f"docs/CONFIG.md: missing {set(DEFAULTS) - set(rows)}, stale {set(rows) - set(DEFAULTS)}"
+    for key, value in DEFAULTS.items():
+        default, presets, use = rows[key]
+        assert default == repr(value), f"docs/CONFIG.md: {key} default {default}, the code's {value!r}"
+        changed = ", ".join(f"`{n}` {v[key]!r}" for n, v in PRESET_VALUES.items() if v[key] != value)
+        assert presets == changed, f"docs/CONFIG.md: {key} presets {presets!r}, the code's {changed!r}"
+        assert changed or use, f"docs/CONFIG.md: {key}: no preset changes it, so say when a user would"
+
+
+def test_no_reward_weight_is_zero_everywhere():
+    weights = [k for k in DEFAULTS if k.rsplit(".", 1)[-1].startswith("w_") or k.endswith("_weight")]
+    assert len(weights) >= 5
+    dead = [k for k in weights if DEFAULTS[k] == 0 and all(v[k] == 0 for v in PRESET_VALUES.values())]
+    assert not dead, f"weighted 0 by the default and every preset, yet computed: {dead}"
 
 
 def test_a_config_from_before_the_pruning_is_refused_naming_the_field(tmp_path):
