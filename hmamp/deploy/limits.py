@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 POSITION_MARGIN = 0.05  # rad kept inside each limited joint's range (about 2.9 deg)
-VELOCITY_FRACTION = 0.85  # of Kinova's joint speed limits: room for the servo's tracking overshoot
+VELOCITY_FRACTION = 0.80  # of Kinova's joint speed limits: room for the servo's tracking overshoot (up to 1.18x; docs/EXPERIMENTS.md)
 
 
 @dataclass(frozen=True)
