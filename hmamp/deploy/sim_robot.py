@@ -25,6 +25,7 @@ import select
 import socket
 import sys
 import time
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -214,6 +215,44 @@ class SimArm:
                 "control_dt": self.control_dt, "signals": self.signals, "sim_time": self.t}
 
 
+@dataclass
+class _Session:
+    """What the server keeps between requests: the controller's UDP address, whether an episode
+    runs, the wall time of the next chunk (monotonic s) and the chunks it fell behind by."""
+
+    client: tuple[str, int] | None = None
+    running: bool = False
+    next_t: float = 0.0
+    overruns: int = 0
+    seq: int = 0  # the last state message's number
+
+
+def _answer(req: dict, arm: SimArm, ctl: wire.JsonLines, session: _Session, perturb: bool) -> bool:
+    """Answer one control request; False on ``quit``."""
+    op = req.get("cmd")
+    if op == "info":
+        ctl.send({"name": "sim", "joint_names": list(gen3.JOINT_NAMES),
+                  "position_lower": gen3.finite_or_none(gen3.POSITION_LOWER),
+                  "position_upper": gen3.finite_or_none(gen3.POSITION_UPPER),
+                  "velocity": gen3.VELOCITY_LIMIT.tolist(), "torque": gen3.TORQUE_LIMIT.tolist()})
+    elif op == "reset":
+        session.client = (wire.HOST, int(req["client_udp_port"]))
+        out = arm.reset(req["nail_xy"], int(req["seed"]), perturb and bool(req.get("perturb", True)))
+        session.running, session.next_t, session.overruns = True, time.monotonic(), 0
+        ctl.send({"ok": True, "perturbation": out, "first_seq": session.seq + 1})
+    elif op == "stop":
+        arm.hold()
+        ctl.send({"ok": True})
+    elif op == "episode":
+        ctl.send({**arm.episode(), "overruns": session.overruns})
+    elif op == "quit":
+        ctl.send({"ok": True})
+        return False
+    else:
+        ctl.send({"error": f"unknown request {op!r}"})
+    return True
+
+
 def serve(perturb: bool = True) -> None:
     arm = SimArm()
     tcp = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
@@ -226,16 +265,11 @@ def serve(perturb: bool = True) -> None:
     print(json.dumps({"tcp": tcp.getsockname()[1], "udp": udp.getsockname()[1]}), flush=True)
     conn, _ = tcp.accept()
     ctl = wire.JsonLines(conn)
-    client = None
-    seq = 0
-    running = False
+    session = _Session(next_t=time.monotonic())
     chunk_dt = CHUNK * arm.dt_phys
-    next_t = time.monotonic()
-    overruns = 0
     while True:
-        timeout = max(0.0, next_t - time.monotonic()) if running else 0.5
+        timeout = max(0.0, session.next_t - time.monotonic()) if session.running else 0.5
         readable, _, _ = select.select([conn, udp], [], [], timeout)
-        now = time.monotonic()
         if udp in readable:
             while True:
                 try:
@@ -243,47 +277,28 @@ def serve(perturb: bool = True) -> None:
                 except BlockingIOError:
                     break
                 cmd = wire.unpack_command(buf)
-                if cmd is not None and running:
+                if cmd is not None and session.running:
                     arm.command(arm.t, cmd[2], cmd[3])  # received now, in the physics' time
         if conn in readable:
             data = conn.recv(65536)
             if not data:
                 return
             for req in ctl.lines(data):
-                op = req.get("cmd")
-                if op == "info":
-                    ctl.send({"name": "sim", "joint_names": list(gen3.JOINT_NAMES),
-                              "position_lower": gen3.finite_or_none(gen3.POSITION_LOWER),
-                              "position_upper": gen3.finite_or_none(gen3.POSITION_UPPER),
-                              "velocity": gen3.VELOCITY_LIMIT.tolist(), "torque": gen3.TORQUE_LIMIT.tolist()})
-                elif op == "reset":
-                    client = (wire.HOST, int(req["client_udp_port"]))
-                    out = arm.reset(req["nail_xy"], int(req["seed"]), perturb and bool(req.get("perturb", True)))
-                    running, next_t, overruns = True, time.monotonic(), 0
-                    ctl.send({"ok": True, "perturbation": out, "first_seq": seq + 1})
-                elif op == "stop":
-                    arm.hold()
-                    ctl.send({"ok": True})
-                elif op == "episode":
-                    ctl.send({**arm.episode(), "overruns": overruns})
-                elif op == "quit":
-                    ctl.send({"ok": True})
+                if not _answer(req, arm, ctl, session, perturb):
                     return
-                else:
-                    ctl.send({"error": f"unknown request {op!r}"})
-        if running and time.monotonic() >= next_t:
+        if session.running and time.monotonic() >= session.next_t:
             force = arm.chunk()
             q, qd, tau = arm.observe()
-            seq += 1
-            if client is not None:
+            session.seq += 1
+            if session.client is not None:
                 try:
-                    udp.sendto(wire.pack_state(seq, arm.t, q, qd, tau, force), client)
+                    udp.sendto(wire.pack_state(session.seq, arm.t, q, qd, tau, force), session.client)
                 except OSError:
                     pass
-            next_t += chunk_dt
-            if time.monotonic() - next_t > chunk_dt:  # fell behind by a whole chunk: count, keep wall time
-                overruns += 1
-                next_t = time.monotonic()
+            session.next_t += chunk_dt
+            if time.monotonic() - session.next_t > chunk_dt:  # fell behind by a whole chunk: count, keep wall time
+                session.overruns += 1
+                session.next_t = time.monotonic()
 
 
 def main(argv=None) -> int:
