@@ -62,6 +62,25 @@ def trial_record(i: int, xy, perturbation: dict, ep, rob: dict) -> dict:
     }
 
 
+def trials_summary(records: list[dict], timing: dict) -> dict:
+    """The totals over trial records (:func:`trial_record`) and the loop's ``timing``."""
+    k = max(len(records), 1)
+    return {
+        "knock_rate": sum(r["success"] for r in records) / k,
+        "backswing_rate": sum(r["backswing"] for r in records) / k,
+        "knock_impulse_Ns_mean": float(np.mean([r["knock_impulse_Ns"] for r in records if r["knocked"]] or [np.nan])),
+        "limit_violations": sum(r["limit_violations"] for r in records),
+        "impact_limit_violations": sum(r["impact_limit_violations"] for r in records),
+        "collisions": sum(r["collisions"] for r in records),
+        "worst_velocity_ratio": max((r["worst"]["velocity_ratio"] for r in records), default=float("nan")),
+        "worst_torque_ratio": max((r["worst"]["torque_ratio"] for r in records), default=float("nan")),
+        "worst_velocity_ratio_impact": max((r["worst"]["velocity_ratio_impact"] for r in records), default=float("nan")),
+        "safety_events": sum(r["safety_events"] for r in records),
+        "sim_overruns": sum(r["sim_overruns"] for r in records),
+        **timing,
+    }
+
+
 def run_sim_trials(policy, meta: dict, n: int, seed: int, dry_run: bool = False, perturb: bool = True,
                    log=print, keep_traces: bool = True, velocity_fraction: float = VELOCITY_FRACTION, nail=None,
                    realtime: bool = False, only=None, observe: str = "reference") -> dict:
@@ -105,26 +124,12 @@ def run_sim_trials(policy, meta: dict, n: int, seed: int, dry_run: bool = False,
     finally:
         robot.stop()
         robot.close()
-    k = max(len(records), 1)
     timing = timing_summary(periods, lateness, float(ctl["dt_s"]), misses)
     return {
         "format": "hmamp-deploy", "version": 1, "robot": "sim", "dry_run": dry_run, "perturbed": perturb, "seed": seed,
         "trials": len(records), "scheduling": scheduling, "velocity_fraction": velocity_fraction,
         "observe": "reference" if dry_run else observe,
-        "summary": {
-            "knock_rate": sum(r["success"] for r in records) / k,
-            "backswing_rate": sum(r["backswing"] for r in records) / k,
-            "knock_impulse_Ns_mean": float(np.mean([r["knock_impulse_Ns"] for r in records if r["knocked"]] or [np.nan])),
-            "limit_violations": sum(r["limit_violations"] for r in records),
-            "impact_limit_violations": sum(r["impact_limit_violations"] for r in records),
-            "collisions": sum(r["collisions"] for r in records),
-            "worst_velocity_ratio": max((r["worst"]["velocity_ratio"] for r in records), default=float("nan")),
-            "worst_torque_ratio": max((r["worst"]["torque_ratio"] for r in records), default=float("nan")),
-            "worst_velocity_ratio_impact": max((r["worst"]["velocity_ratio_impact"] for r in records), default=float("nan")),
-            "safety_events": sum(r["safety_events"] for r in records),
-            "sim_overruns": sum(r["sim_overruns"] for r in records),
-            **timing,
-        },
+        "summary": trials_summary(records, timing),
         "per_trial": records,
         "traces": traces,
         "limits": SafetyLimits.from_sidecar(meta, (0.0, 0.0), velocity_fraction=velocity_fraction).describe(),
