@@ -32,9 +32,10 @@ PHASES = ((0, 40), (40, 75), (75, 110), (110, 152))  # control steps; the prior 
 DOWN_PROBE = 100.0  # m/s asked straight down, far above any limit: what passes is the pose's best
 
 
-def passed(env: HammerEnv, twist: np.ndarray, null_gain: float) -> np.ndarray:
-    """(N,) the share of ``twist (N, 6)`` the speed limits let through at the reference pose."""
-    qd = joint_velocities(env._head_jacobian(env._q_ref), twist, env._q_ref, env._home, null_gain)
+def passed(env: HammerEnv, jac: np.ndarray, twist: np.ndarray, null_gain: float) -> np.ndarray:
+    """(N,) the share of ``twist (N, 6)`` the speed limits let through at the reference pose,
+    whose head Jacobians are ``jac (N, 6, 7)``."""
+    qd = joint_velocities(jac, twist, env._q_ref, env._home, null_gain)
     return 1.0 / np.maximum((np.abs(qd) / env._vmax).max(axis=1), 1.0)
 
 
@@ -59,9 +60,11 @@ def main(argv: list[str] | None = None) -> int:
         a = np.clip(policy.act(obs), -e.action_clip, e.action_clip).astype(np.float64)
         twist = np.concatenate([e.head_speed * a[:, :3], e.turn_rate * a[:, 3:]], axis=1)
         translation = np.concatenate([twist[:, :3], np.zeros((args.nails, 3))], axis=1)
+        jac = env._head_jacobian(env._q_ref)
         rows.append(np.stack([np.linalg.norm(twist[:, :3], axis=1), np.linalg.norm(twist[:, 3:], axis=1),
-                              passed(env, twist, e.null_gain), passed(env, twist, 0.0),
-                              passed(env, translation, e.null_gain), DOWN_PROBE * passed(env, down, 0.0)], axis=1))
+                              passed(env, jac, twist, e.null_gain), passed(env, jac, twist, 0.0),
+                              passed(env, jac, translation, e.null_gain), DOWN_PROBE * passed(env, jac, down, 0.0)],
+                             axis=1))
         passed_down = -twist[:, 2] * rows[-1][:, 2]  # m/s downward that the scaled command carries
         obs, _, _, _, info = env.step(a)
         height = info["keypoints"][:, HEAD, 2] - info["target"][:, 2]

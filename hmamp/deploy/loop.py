@@ -85,7 +85,8 @@ def run_episode(robot: Robot, policy, action_map, safety: SafetyLayer, observer,
     """
     if observe not in ("measured", "reference"):
         raise ValueError(f"observe must be 'measured' or 'reference', got {observe!r}")
-    loop = _Strike(robot, policy, action_map, safety, observer, nail, watchdog, dry_run, operator, observe)
+    loop = _Strike(robot, policy, action_map, safety, observer, nail, watchdog, dry_run, operator, observe,
+                   episode_steps, knock_force)
     loop.begin(first_state_timeout)
     while True:
         state = loop.wait_for_period()
@@ -94,7 +95,7 @@ def run_episode(robot: Robot, policy, action_map, safety: SafetyLayer, observer,
         cmd = loop.command(q_des, start)
         sent = loop.send(cmd)
         force = loop.record(state, start, late, sent, action, q_des, cmd)
-        if loop.end_period(force, sent, start, late, episode_steps, knock_force):
+        if loop.end_period(force, sent, start, late):
             return loop.ep
 
 
@@ -102,10 +103,12 @@ class _Strike:
     """What :func:`run_episode` carries from one period to the next, one method per stage of a period."""
 
     def __init__(self, robot: Robot, policy, action_map, safety: SafetyLayer, observer, nail: np.ndarray,
-                 watchdog: Watchdog, dry_run: bool, operator: Operator | None, observe: str):
+                 watchdog: Watchdog, dry_run: bool, operator: Operator | None, observe: str, episode_steps: int,
+                 knock_force: float):
         self.robot, self.policy, self.action_map, self.safety = robot, policy, action_map, safety
         self.observer, self.nail, self.watchdog, self.dt = observer, nail, watchdog, watchdog.dt
         self.dry_run, self.operator, self.observe = dry_run, operator, observe
+        self.episode_steps, self.knock_force = episode_steps, knock_force
         self.ep = Episode()
         self.prev_action = np.zeros(policy.action_dim, np.float32)
         self.step, self.held, self.last_start, self.last_sent = 0, 0, None, None
@@ -218,15 +221,14 @@ class _Strike:
                     braking=int(cmd.braking), blend=cmd.blend, force=force, compute_ms=(sent - start) * 1e3)
         return force
 
-    def end_period(self, force: float, sent: float, start: float, late: float, episode_steps: int,
-                   knock_force: float) -> bool:
+    def end_period(self, force: float, sent: float, start: float, late: float) -> bool:
         """A knock or the time up stops the strike; True once the arm has been held at rest."""
         self.step += 1
         if not self.safety.stopping:
-            if np.isfinite(force) and force >= knock_force:
+            if np.isfinite(force) and force >= self.knock_force:
                 self.ep.knocked = True
                 self.stop("knock: end of the strike", sent)
-            elif self.step >= episode_steps:
+            elif self.step >= self.episode_steps:
                 self.stop("episode time up", sent)
         if self.safety.stopping and self.safety.at_rest:
             self.held += 1

@@ -20,10 +20,9 @@ from hmamp.errors import UserError
 from hmamp.sim import gen3
 from hmamp.sim.arm import REFERENCE_SPEED_FRACTION
 from hmamp.sim.env_config import EnvConfig
-from hmamp.tasks.hammer.scene import NAIL_HEAD_Z
 from hmamp.sim.observation import OBS_UNITS
 from hmamp.sim.scene import TABLE_Z
-from hmamp.tasks.hammer.scene import ASSET
+from hmamp.tasks.hammer.scene import ASSET, NAIL_HEAD_Z
 from hmamp.sim.task_space import DAMPING
 
 SIDECAR_FORMAT = "hmamp-onnx-policy"
