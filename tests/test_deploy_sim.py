@@ -54,6 +54,17 @@ def parts(meta, nail_xy):
                 watchdog=Watchdog(DT))
 
 
+
+def assert_continuous(trace: dict) -> None:
+    """Each velocity command within the acceleration limit (8.6 rad/s², the Gen3's smallest) of
+    the one before. Where a loaded machine started a period late, the robot braked on by a
+    period's step of its own in between (loop.coast), so that gap may hold one more step."""
+    v = np.array(trace["v_cmd"])
+    late = np.maximum(np.diff(trace["t"]) + np.array(trace["compute_ms"][1:]) / 1e3 - DT, 0.0)
+    steps = 1 + np.ceil(late / DT - 1e-9)
+    over = np.abs(np.diff(v, axis=0)).max(axis=1) / (8.6 * DT * steps)
+    assert over.max() <= 1.0 + 1e-6, [(i, round(float(over[i]), 3), trace["t"][i:i + 2]) for i in np.flatnonzero(over > 1.0 + 1e-6)]
+
 def test_a_strike_on_the_sim_robot(policy, realtime):
     from hmamp.deploy.trials import run_sim_trials
 
@@ -64,8 +75,7 @@ def test_a_strike_on_the_sim_robot(policy, realtime):
     assert rec["perturbation"]["latency_periods"] == 1
     tr = doc["traces"][0]
     assert {"q", "qd", "q_des", "q_cmd", "v_cmd", "braking", "force", "late"} <= set(tr)
-    v = np.array(tr["v_cmd"])
-    assert np.all(np.abs(np.diff(v, axis=0)) <= 8.6 * DT + 1e-9)  # what was sent is continuous
+    assert_continuous(tr)  # what was sent is continuous
     assert s["periods"] > 50 and s["deadline_misses"] == 0
 
 
@@ -119,14 +129,8 @@ def test_watchdog_stops_within_two_periods(policy, fault, realtime):
     assert ep.stop_reason.startswith("no fresh robot state"), ep.stop_reason
     assert 0.0 < ep.stop_time - fault_at["t"] <= 2 * DT
     assert np.abs(np.array(ep.trace["v_cmd"])[-1]).max() == 0.0  # braked to rest, then held
-    v = np.array(ep.trace["v_cmd"])
-    # each command within the acceleration limit of the one before; where a loaded machine started
-    # a period late, the robot braked on by a period's step of its own in between (loop.coast)
-    late = np.maximum(np.diff(ep.trace["t"]) + np.array(ep.trace["compute_ms"][1:]) / 1e3 - DT, 0.0)
-    steps = 1 + np.ceil(late / DT - 1e-9)
-    over = np.abs(np.diff(v, axis=0)).max(axis=1) / (8.6 * DT * steps)
-    assert over.max() <= 1.0 + 1e-6, [(i, round(float(over[i]), 3), ep.trace["t"][i:i + 2]) for i in np.flatnonzero(over > 1.0 + 1e-6)]
-    assert np.abs(v).max() > 0.5  # it was swinging when the robot went away
+    assert_continuous(ep.trace)
+    assert np.abs(np.array(ep.trace["v_cmd"])).max() > 0.5  # it was swinging when the robot went away
 
 
 def test_refuses_a_robot_that_disagrees(policy):
