@@ -11,6 +11,7 @@ from pathlib import Path
 
 from hmamp import config as config_io
 from hmamp.errors import UserError
+from hmamp.tasks import TASKS
 
 EPILOG = """examples:
   hmamp train --preset quick --out runs/smoke
@@ -18,6 +19,7 @@ EPILOG = """examples:
   hmamp train --method rl-noamp --out runs/rl_noamp      # the RL-noAMP baseline: no human motion
   hmamp train --style-weight 0 --out runs/no_style        # the control: no style reward, all else kept
   hmamp train --preset clone --out runs/clone              # the clone accelerator (beyond the paper)
+  hmamp train --task wall-nail --out runs/wall             # a nail in a vertical board (docs/NEW_TASK.md)
   hmamp train --out runs/hmamp --resume                  # continue after a crash or kill
   hmamp train --motions DIR --look-every 25 --out runs/h   # look twice as often for policy_best.pt
   hmamp train --set amp.grad_penalty=10 --set ppo.num_mini_batches=2 --out runs/x
@@ -36,6 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--method", choices=["hmamp", "rl-noamp"],
                    help="hmamp (default), or the RL-noAMP baseline: the preset without any use of the clips "
                         "(no style reward, no clone, no reference starts; hmamp.learn.config.rl_noamp)")
+    p.add_argument("--task", choices=tuple(TASKS), help="the task (env.task; default hammer: the nail in a block on the table)")
     p.add_argument("--motions", nargs="+", metavar="PATH", help="reference clip files or folders (default: built-in clip)")
     p.add_argument("--style-weight", type=float, metavar="B",
                    help="beta_s of r = alpha_g r_g + beta_s r_s; 0 removes the style reward only")
@@ -71,7 +74,7 @@ def train(args: argparse.Namespace) -> int:
     from hmamp.learn.train import resume_run, start_run
 
     if args.resume:
-        changed = [flag for flag, value in (("--preset", args.preset), ("--motions", args.motions),
+        changed = [flag for flag, value in (("--preset", args.preset), ("--task", args.task), ("--motions", args.motions),
                                             ("--method", args.method),
                                             ("--style-weight", args.style_weight), ("--num-envs", args.num_envs),
                                             ("--init-from", args.init_from),
@@ -92,6 +95,8 @@ def train(args: argparse.Namespace) -> int:
                 raise UserError("RL-noAMP has no style reward; leave --style-weight out", "--style-weight")
             cfg = rl_noamp(cfg)
         cfg = config_io.override(cfg, args.set)
+        if args.task is not None:
+            cfg.env = dataclasses.replace(cfg.env, task=args.task)
         if args.motions is not None:
             cfg.motion.clips = [str(m) for m in args.motions]
         if args.style_weight is not None:

@@ -105,7 +105,7 @@ def test_the_tracker_follows_the_clip_in_each_nails_strike_plane():
     from hmamp.motion.features import strike_plane_rotation
 
     env, tracker = tracker_env(2)
-    env.reset(seed=3, nail_xy=np.array([[0.55, 0.2], [0.55, -0.2]]))
+    env.reset(seed=3, placement=np.array([[0.55, 0.2], [0.55, -0.2]]))
     tracker.start(env, np.ones(2, bool), np.random.default_rng(0))
     rot = strike_plane_rotation(env.keypoints()[:, 0], env.targets())
     lateral = []

@@ -22,7 +22,7 @@ from hmamp.learn.train import load_config
 FIELDS = {
     "": ["env", "ppo", "motion", "amp", "bc", "look", "num_iterations", "num_steps_per_env", "save_interval", "seed",
          "goal_weight", "style_weight", "style_payout", "reward_dt_scale", "init_from", "device", "torch_threads"],
-    "env": ["num_envs", "episode_steps", "control_dt", "timestep", "gains", "arm", "randomize",
+    "env": ["task", "num_envs", "episode_steps", "control_dt", "timestep", "gains", "arm", "randomize",
             "friction_range", "gain_scale_range", "obs_noise", "noise_pos", "noise_joint", "nail_x", "nail_y",
             "action_mode", "action_scale", "head_speed", "turn_rate", "null_gain", "action_clip", "knock_force",
             "max_blows", "clear_height",

@@ -221,10 +221,13 @@ def test_a_policy_runs_on_the_arm_it_was_trained_on_and_no_other(tmp_path):
     controller = PolicyController(load_policy_file(tmp_path / "p.pt", OBS_LAYOUT))
     assert with_policy_actions(EnvConfig(), controller).arm == "unlimited"
     assert with_policy_actions(EnvConfig(), controller, "unlimited").arm == "unlimited"
-    with pytest.raises(UserError, match="trained on the unlimited arm"):
+    with pytest.raises(UserError, match="trained with arm unlimited"):
         with_policy_actions(EnvConfig(), controller, "gen3")
     assert with_policy_actions(EnvConfig(), object(), "unlimited").arm == "unlimited"  # a planner runs on the arm asked for
     assert with_policy_actions(EnvConfig(), object()).arm == "gen3"
+    assert with_policy_actions(EnvConfig(), controller).task == "hammer"  # trained before tasks were saved
+    with pytest.raises(UserError, match="trained with task hammer, not wall-nail"):
+        with_policy_actions(EnvConfig(), controller, task="wall-nail")
 
 
 def test_the_default_human_from_is_where_the_arm_starts():

@@ -16,7 +16,7 @@ NAILS = np.array([[0.6, 0.0], [0.52, 0.12]])
 
 def strike(max_blows: int = 1, steps: int | None = None):
     env = HammerEnv(EnvConfig(num_envs=2, threads=1, randomize=False, obs_noise=False, max_blows=max_blows), seed=0)
-    env.reset(nail_xy=NAILS)
+    env.reset(placement=NAILS)
     actions = scripted_strike_actions(env, speed=0.3)
     log = []
     for t in range(len(actions) + (steps or 0)):
@@ -57,7 +57,7 @@ def test_a_blow_pays_once_and_its_impulse_covers_the_whole_contact():
 
 def test_touching_the_nail_without_a_knock_pays_no_force():
     env = HammerEnv(EnvConfig(num_envs=1, threads=1, randomize=False, obs_noise=False, knock_force=1e9), seed=0)
-    env.reset(nail_xy=NAILS[:1])
+    env.reset(placement=NAILS[:1])
     touched = False
     for a in scripted_strike_actions(env, speed=0.3):
         _, _, term, trunc, info = env.step(a)
@@ -131,7 +131,7 @@ def test_an_episode_its_blows_end_is_paid_the_rest_of_its_time_at_its_last_dista
 
 def test_the_aim_term_pays_the_head_over_the_nail_and_the_rest_at_the_knock():
     env = HammerEnv(EnvConfig(num_envs=2, threads=1, randomize=False, obs_noise=False, w_aim=2.0), seed=0)
-    env.reset(nail_xy=np.array([[0.6, 0.0], [0.6, 0.15]]))
+    env.reset(placement=np.array([[0.6, 0.0], [0.6, 0.15]]))
     _, _, _, _, info = env.step(np.zeros((2, 7), np.float32))
     off_axis = np.linalg.norm((info["keypoints"][:, 6] - info["target"])[:, :2], axis=1)
     expected = 2.0 * (1 - np.tanh(off_axis / env.cfg.aim_scale))
@@ -151,7 +151,7 @@ def test_a_knock_before_the_beat_is_a_failure_that_pays_nothing():
         """Per env: the step its episode ended, success, failure, force paid, knocks."""
         cfg = EnvConfig(num_envs=2, threads=1, randomize=False, obs_noise=False, strike_after_steps=strike_after)
         env = HammerEnv(cfg, seed=0)
-        env.reset(nail_xy=NAILS)
+        env.reset(placement=NAILS)
         end, out = np.full(2, -1), {k: np.zeros(2) for k in ("success", "failure", "force", "knocks")}
         for t, a in enumerate(scripted_strike_actions(env, speed=0.3)):
             _, _, term, trunc, info = env.step(a)

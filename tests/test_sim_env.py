@@ -91,7 +91,7 @@ def test_reset_places_nail_in_region():
     assert (tg[:, 0] >= cfg.nail_x[0]).all() and (tg[:, 0] <= cfg.nail_x[1]).all()
     assert (tg[:, 1] >= cfg.nail_y[0]).all() and (tg[:, 1] <= cfg.nail_y[1]).all()
     assert tg[:, 0].std() > 0.03 and tg[:, 1].std() > 0.05
-    env.reset(nail_xy=np.tile([0.6, 0.1], (32, 1)))
+    env.reset(placement=np.tile([0.6, 0.1], (32, 1)))
     assert np.allclose(env.targets()[:, :2], [0.6, 0.1], atol=1e-6)
 
 

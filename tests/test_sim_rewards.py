@@ -10,7 +10,7 @@ from hmamp.tasks.hammer.env import HammerEnv
 def make_env(**kw):
     cfg = EnvConfig(num_envs=4, threads=1, randomize=False, obs_noise=False, **kw)
     env = HammerEnv(cfg, seed=0)
-    env.reset(nail_xy=np.array([[0.6, 0.0], [0.5, 0.1], [0.7, -0.15], [0.55, 0.18]]))
+    env.reset(placement=np.array([[0.6, 0.0], [0.5, 0.1], [0.7, -0.15], [0.55, 0.18]]))
     return env
 
 

@@ -10,7 +10,7 @@ from hmamp.tasks.hammer.scripted import scripted_strike_actions
 
 def run_strike(aim_offset=None):
     env = HammerEnv(EnvConfig(num_envs=2, threads=2, randomize=False, obs_noise=False), seed=0)
-    env.reset(nail_xy=np.array([[0.6, 0.0], [0.52, 0.12]]))
+    env.reset(placement=np.array([[0.6, 0.0], [0.52, 0.12]]))
     actions = scripted_strike_actions(env, speed=0.3, aim_offset=aim_offset)
     res = {"success": np.zeros(2, bool), "failure": np.zeros(2, bool), "peak": np.zeros(2), "depth": np.zeros(2),
            "impulse": np.zeros((2, 3)), "vmax_ratio": np.zeros(2), "force_reward": np.zeros(2),

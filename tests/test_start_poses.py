@@ -31,7 +31,7 @@ def test_start_poses_put_head_and_hammer_where_the_reference_does(posed_env):
     env, offsets, pitches, table = posed_env
     assert table.poses.shape == (3, 3, 7) and list(table.frames) == [0, 1, 2]
     for seed in range(3):
-        env.reset(seed=seed, nail_xy=NAILS)
+        env.reset(seed=seed, placement=NAILS)
         f = amp_features(env.keypoints(), env.targets())
         # the sampled frame is the one whose head height matches; x/y within the table's radius step
         m = np.argmin(np.abs(f[:, 16:17] - offsets[None, :, 2]), axis=1)
@@ -45,7 +45,7 @@ def test_start_pose_fraction_zero_starts_at_home(posed_env):
     env, *_ = posed_env
     home = HammerEnv(EnvConfig(num_envs=4, threads=1, randomize=False, obs_noise=False))
     home.set_start_poses(posed_env[3])  # a table alone changes nothing
-    home.reset(nail_xy=NAILS)
+    home.reset(placement=NAILS)
     np.testing.assert_allclose(home.backend.qpos[:, :7], np.tile(home.default_qpos, (4, 1)), atol=1e-6)
 
 
@@ -85,12 +85,12 @@ def test_moving_starts_respect_the_speed_limits(posed_env):
     moving.set_start_poses(table)
     limit = moving._vmax
     for seed in range(4):
-        moving.reset(seed=seed, nail_xy=NAILS)
+        moving.reset(seed=seed, placement=NAILS)
         qd = moving.backend.qvel[:, :7]
         assert (np.abs(qd) <= limit + 1e-9).all() and (np.abs(qd).max(axis=1) > 0).all()
         sampled = np.argmin(np.abs(amp_features(moving.keypoints(), moving.targets())[:, 16:17] - offsets[None, :, 2]), axis=1)
         for i, m in enumerate(sampled):  # a direction kept: scaled down as a whole, never clipped per joint
             v = table.velocities[np.argmin(np.abs(table.radii - np.hypot(*NAILS[i]))), m]
             np.testing.assert_allclose(qd[i] / np.abs(qd[i]).max(), v / np.abs(v).max(), atol=1e-6)
-    posed_env[0].reset(nail_xy=NAILS)
+    posed_env[0].reset(placement=NAILS)
     np.testing.assert_allclose(posed_env[0].backend.qvel[:, :7], 0.0)  # start_pose_velocity off: at rest

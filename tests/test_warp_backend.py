@@ -89,7 +89,7 @@ def test_scripted_strike_parity(warp_cpu):
     res = {}
     for backend in ("cpu", "warp"):
         env = make_env(backend, randomize=False)
-        env.reset(nail_xy=NAILS)
+        env.reset(placement=NAILS)
         res[backend] = episode(env, scripted_strike_actions(env, speed=0.3))
         env.close()
     c, w = res["cpu"], res["warp"]
@@ -106,7 +106,7 @@ def test_random_episode_parity(warp_cpu):
     res = {}
     for backend in ("cpu", "warp"):
         env = make_env(backend, randomize=True)
-        env.reset(seed=5, nail_xy=NAILS)
+        env.reset(seed=5, placement=NAILS)
         res[backend] = episode(env, actions)
         env.close()
     assert res["cpu"]["failure"].tolist() == [True, False]  # env 0 hits something at step 78, env 1 nothing
@@ -173,7 +173,7 @@ def test_a_world_that_runs_out_of_constraint_rows_counts_as_diverged(warp_cpu):
 
     cfg = check_config(EnvConfig(num_envs=2, obs_noise=False, randomize=False))
     env = HammerEnv(cfg, seed=0, backend=WarpBackend(load_model(), 2, device="cpu", njmax=4))
-    env.reset(nail_xy=NAILS)
+    env.reset(placement=NAILS)
     for t, a in enumerate(scripted_strike_actions(env, speed=0.3)[:78]):  # env 0 touches at step 77
         _, _, _, trunc, info = env.step(a)
         assert info["diverged"] == (1 if t == 77 else 0), t

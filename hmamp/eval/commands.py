@@ -10,6 +10,7 @@ from hmamp.errors import UserError
 from hmamp.eval.methods import METHODS
 from hmamp.motion.clip import ARM_START_HEIGHT
 from hmamp.sim.env_config import ARMS
+from hmamp.tasks import TASKS
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -19,7 +20,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     check_output_file(args.json, "--json")
     check_output_file(args.csv, "--csv")
     env_cfg = ev.eval_env_config(min(args.envs, args.trials), args.clean, args.backend)
-    controller, source, env_cfg = ev.setup_controller(args.method, env_cfg, args.run, args.policy, args.arm)
+    controller, source, env_cfg = ev.setup_controller(args.method, env_cfg, args.run, args.policy, args.arm, args.task)
     humans, angles = ev.human_reference(args.reference, args.human_from)
     placements = ev.nail_placements(env_cfg, args.trials, args.seed)
     trials = ev.run_trials(controller, env_cfg, placements, args.seed, humans, desc=f"evaluate {args.method}",
@@ -31,7 +32,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.json:
         write_json(args.json, result)
     if args.csv:
-        write_text(args.csv, ev.csv_text(trials))
+        write_text(args.csv, ev.csv_text(trials, env_cfg))
     return 0
 
 
@@ -81,6 +82,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--arm", choices=ARMS,
                    help="gen3: the Kinova Gen3 under its limits; unlimited: the authors' simulated arm, no speed "
                         "limits (env.arm; default: the arm the policy was trained on, gen3 for dppcp)")
+    p.add_argument("--task", choices=tuple(TASKS),
+                   help="the task (env.task; default: the task the policy was trained at, hammer for dppcp)")
     p.add_argument("--json", metavar="PATH", help="write summary, per-trial metrics and traces as JSON")
     p.add_argument("--csv", metavar="PATH", help="write per-trial metrics as CSV")
     p.set_defaults(func=cmd_evaluate)

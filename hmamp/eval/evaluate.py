@@ -1,4 +1,4 @@
-"""Trials of a controller on HammerEnv: nail placements, per-trial metrics, mean +- 95 % CI.
+"""Trials of a controller on a task's env (``EnvConfig.task``): nail placements, per-trial metrics, mean +- 95 % CI.
 
 A *trial* is one episode of one environment with the nail at one placement.  Placements are
 drawn from the seed alone (uniform over the environment's nail region), so every method meets
@@ -28,7 +28,7 @@ from hmamp.motion.features import HEAD, PIVOT, strike_plane_rotation
 from hmamp.progress import bar
 from hmamp.tasks.hammer.blows import CONTACT_FORCE
 from hmamp.sim.env_config import EnvConfig
-from hmamp.tasks.hammer.env import HammerEnv
+from hmamp.tasks import env_class, make_env
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 SHIPPED_POLICIES = {m: f"runs/{m}/policy.pt" for m in LEARNED_METHODS}
@@ -95,7 +95,7 @@ class Trial:
     """One evaluated episode: where the nail stood, its metrics, and the traces for the report."""
 
     index: int
-    nail_xy: tuple[float, float]
+    placement: tuple[float, float]  # the env's PLACEMENT (the hammer's: nail x, y), m
     metrics: metrics.TrialMetrics
     head_path: np.ndarray  # (K, 3) m, strike-plane frame relative to the nail head, start -> knock
     force_t: np.ndarray  # (W,) s, end of each step relative to the knock step's end (0 = knock)
@@ -168,30 +168,33 @@ def make_controller(method: str, env_obs_layout, run: str | None = None, policy:
 ACTION_SETTINGS = ("action_mode", "action_scale", "action_clip", "head_speed", "turn_rate", "null_gain")
 
 
-def with_policy_actions(env_cfg, controller, arm: str | None = None):
-    """``env_cfg`` with the arm and the action mapping a learned policy was trained with (from its
-    saved training config): a policy's actions mean nothing under another mapping or on another
-    arm. ``arm`` (``EnvConfig.arm``) is the arm asked for; a policy trained on another is refused.
-    A planner (no saved config) runs on ``arm``, the Gen3 when it is None."""
+def with_policy_actions(env_cfg, controller, arm: str | None = None, task: str | None = None):
+    """``env_cfg`` with the task, the arm and the action mapping a learned policy was trained with
+    (from its saved training config): a policy's actions mean nothing under another mapping, on
+    another arm or at another task. ``arm`` (``EnvConfig.arm``) and ``task`` are the ones asked
+    for; a policy trained on another is refused. A planner (no saved config) runs on ``arm`` (the
+    Gen3 when it is None) at ``task`` (the hammer when it is None)."""
     policy = getattr(controller, "policy", None)
     trained = (getattr(policy, "config", None) or {}).get("env") or {}
     changes = {k: trained[k] for k in ACTION_SETTINGS if k in trained}
-    trained_arm = trained.get("arm", "gen3") if policy is not None else None
-    if arm is not None and trained_arm is not None and arm != trained_arm:
-        raise UserError(f"the policy was trained on the {trained_arm} arm, not {arm}", "--arm")
-    changes["arm"] = arm or trained_arm or "gen3"
+    for key, asked, default, flag in (("arm", arm, "gen3", "--arm"), ("task", task, "hammer", "--task")):
+        was = trained.get(key, default) if policy is not None else None
+        if asked is not None and was is not None and asked != was:
+            raise UserError(f"the policy was trained with {key} {was}, not {asked}", flag)
+        changes[key] = asked or was or default
     return dataclasses.replace(env_cfg, **changes)
 
 
-def setup_controller(method: str, env_cfg, run: str | None = None, policy: str | None = None, arm: str | None = None):
+def setup_controller(method: str, env_cfg, run: str | None = None, policy: str | None = None, arm: str | None = None,
+                     task: str | None = None):
     """``(controller, source, env_cfg)``: :func:`make_controller`, with ``env_cfg`` given the
     learned policy's action mapping and the policy refused if its observation layout differs."""
     from hmamp.learn.checkpoint import check_layout  # torch: lazy, as in load_policy_file
 
     controller, source = make_controller(method, None, run, policy)
-    env_cfg = with_policy_actions(env_cfg, controller, arm)
+    env_cfg = with_policy_actions(env_cfg, controller, arm, task)
     if isinstance(controller, PolicyController):
-        layout = HammerEnv(dataclasses.replace(env_cfg, num_envs=1)).obs_layout
+        layout = make_env(dataclasses.replace(env_cfg, num_envs=1)).obs_layout
         check_layout(controller.policy.obs_layout, layout, source)
     return controller, source, env_cfg
 
@@ -206,10 +209,8 @@ def eval_env_config(num_envs: int, clean: bool, backend: str = "cpu"):
 
 
 def nail_placements(env_cfg, n: int, seed: int) -> np.ndarray:
-    """``(n, 2)`` nail (x, y) positions, m, uniform over the env's nail region, from ``seed`` only."""
-    (x0, x1), (y0, y1) = env_cfg.nail_x, env_cfg.nail_y
-    rng = np.random.default_rng([seed, 0x4E41494C])  # a stream of its own: "NAIL"
-    return np.stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)], axis=1)
+    """``(n, 2)`` nail placements of the task of ``env_cfg`` (its env's ``placements``), from ``seed`` only."""
+    return env_class(env_cfg.task).placements(env_cfg, n, seed)
 
 
 def human_reference(paths: Sequence[str | Path] | None, upswing_height: float = 0.0) -> tuple[list, list]:
@@ -265,7 +266,7 @@ def run_trials(
     """Play one episode per placement, ``env_cfg.num_envs`` at a time; the metrics of each
     (the arm-angle Frechet distance against ``human_angles``, :func:`human_reference`)."""
     n_env = int(env_cfg.num_envs)
-    env = HammerEnv(env_cfg, seed=seed)
+    env = make_env(env_cfg, seed=seed)
     dt = float(env_cfg.control_dt)
     steps = int(env_cfg.episode_steps)
     trials: list[Trial] = []
@@ -275,11 +276,11 @@ def run_trials(
             batch = placements[b0 : b0 + n_env]
             nb = len(batch)
             xy = np.concatenate([batch, np.repeat(batch[-1:], n_env - nb, axis=0)])  # pad the last batch
-            obs = env.reset(seed=seed + b0, nail_xy=xy)
+            obs = env.reset(seed=seed + b0, placement=xy)
             controller.reset(env)
             kp0 = env.keypoints()
             target = env.targets()
-            rot = strike_plane_rotation(kp0[:, PIVOT], target)
+            rot = strike_plane_rotation(kp0[:, PIVOT], target, env.target_axis)
             head0 = kp0[:, HEAD].copy()
             start_q, start_qd = env.backend.qpos[:, :7].copy(), env.backend.qvel[:, :7].copy()
             rec: dict[str, list[np.ndarray]] = {}
@@ -359,7 +360,7 @@ def format_table(summaries: dict[str, dict[str, dict[str, float]]]) -> str:
 
 def env_summary(env_cfg) -> dict[str, Any]:
     """The evaluation environment's settings that matter for reading the numbers."""
-    keys = ("num_envs", "episode_steps", "control_dt", "timestep", "arm", "randomize", "obs_noise") + ACTION_SETTINGS
+    keys = ("task", "num_envs", "episode_steps", "control_dt", "timestep", "arm", "randomize", "obs_noise") + ACTION_SETTINGS
     return {k: getattr(env_cfg, k) for k in keys if hasattr(env_cfg, k)}
 
 
@@ -378,7 +379,8 @@ def result_dict(
         "env": dict(env_cfg) if isinstance(env_cfg, dict) else env_summary(env_cfg),
         "units": {key: unit for key, _, unit, _ in METRIC_ROWS},
         "summary": {k: _clean(v) for k, v in summarize(trials).items()},
-        "per_trial": [{"trial": t.index, "nail_x": t.nail_xy[0], "nail_y": t.nail_xy[1], **_clean(t.metrics.as_dict())} for t in trials],
+        "per_trial": [{"trial": t.index, **dict(zip(placement_names(env_cfg), t.placement)), **_clean(t.metrics.as_dict())}
+                      for t in trials],
         "traces": [t.trace() for t in trials],
         "human_paths": [np.round(np.asarray(h), 5).tolist() for h in human_paths],
     }
@@ -389,13 +391,19 @@ def _clean(d: dict[str, Any]) -> dict[str, Any]:
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
 
 
-def csv_text(trials: Sequence[Trial]) -> str:
+def placement_names(env_cfg) -> tuple[str, str]:
+    """What a placement's two numbers are in the task of ``env_cfg`` (an EnvConfig or its dict)."""
+    task = env_cfg.get("task", "hammer") if isinstance(env_cfg, dict) else env_cfg.task
+    return env_class(task).PLACEMENT
+
+
+def csv_text(trials: Sequence[Trial], env_cfg) -> str:
     """Per-trial CSV (SI units; empty cell where a metric is undefined)."""
     buf = io.StringIO()
     names = [f.name for f in dataclasses.fields(metrics.TrialMetrics)]
     w = csv.writer(buf)
-    w.writerow(["trial", "nail_x", "nail_y", *names])
+    w.writerow(["trial", *placement_names(env_cfg), *names])
     for t in trials:
         d = t.metrics.as_dict()
-        w.writerow([t.index, f"{t.nail_xy[0]:.5f}", f"{t.nail_xy[1]:.5f}", *("" if isinstance(d[k], float) and not math.isfinite(d[k]) else d[k] for k in names)])
+        w.writerow([t.index, f"{t.placement[0]:.5f}", f"{t.placement[1]:.5f}", *("" if isinstance(d[k], float) and not math.isfinite(d[k]) else d[k] for k in names)])
     return buf.getvalue()

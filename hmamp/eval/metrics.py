@@ -59,10 +59,11 @@ def span_impulse(impulse: np.ndarray, span: tuple[int, int] | None) -> float:
     return float(np.linalg.norm(np.asarray(impulse, dtype=np.float64)[span[0] : span[1]].sum(axis=0)))
 
 
-def vertical_force_ratio(impulse: np.ndarray, span: tuple[int, int] | None) -> float:
-    """Vertical force ratio ``integral |F_z| dt / integral ||F|| dt`` over the contact, in [0, 1].
+def vertical_force_ratio(impulse: np.ndarray, span: tuple[int, int] | None, axis=(0.0, 0.0, 1.0)) -> float:
+    """Normal force ratio ``integral |F . a| dt / integral ||F|| dt`` over the contact, in [0, 1],
+    ``a`` the nail's ``axis`` (unit; vertical for a table nail, the paper's vertical force ratio).
 
-    Per step, ``integral |F_z| dt ~ |impulse_z|`` and ``integral ||F|| dt ~ ||impulse||`` (exact
+    Per step, ``integral |F . a| dt ~ |impulse . a|`` and ``integral ||F|| dt ~ ||impulse||`` (exact
     when the force keeps its direction within a step, which it does during a 2-6 ms impact).
     NaN without contact.
     """
@@ -70,7 +71,7 @@ def vertical_force_ratio(impulse: np.ndarray, span: tuple[int, int] | None) -> f
         return float("nan")
     imp = np.asarray(impulse, dtype=np.float64)[span[0] : span[1]]
     total = float(np.linalg.norm(imp, axis=1).sum())
-    return float(np.abs(imp[:, 2]).sum() / total) if total > 0 else float("nan")
+    return float(np.abs(imp @ np.asarray(axis, np.float64)).sum() / total) if total > 0 else float("nan")
 
 
 def joint_work(torque: np.ndarray, qvel: np.ndarray, dt: float) -> float:
@@ -270,7 +271,9 @@ def trial_metrics(
     speed = _at(signals, "impact_speed", at_contact)
     path = head_path_to_knock(head_start, signals["head_pos"], span, rotation, target)
     stop = len(signals["head_pos"]) if span is None else span[0] + 1
-    rise = float(np.max(np.asarray(signals["head_pos"])[:stop, 2]) - float(head_start[2])) if stop else 0.0
+    axis = np.asarray(rotation, np.float64)[2]  # the nail's outward axis: the wind-up draws the head back along it
+    drawn_back = (np.asarray(signals["head_pos"], np.float64)[:stop] - np.asarray(head_start, np.float64)) @ axis
+    rise = float(np.max(drawn_back)) if stop else 0.0
     depth = np.asarray(signals["nail_depth"], dtype=np.float64)
     m = TrialMetrics(
         success=bool(success),
@@ -294,7 +297,7 @@ def trial_metrics(
         efficiency_signed=impact / signed if np.isfinite(signed) and signed > 0 else float("nan"),
         impact_speed=speed,
         impact_joint_speed=_at(signals, "impact_qvel_fraction", at_contact),
-        vertical_ratio=vertical_force_ratio(blow, blow_span),
+        vertical_ratio=vertical_force_ratio(blow, blow_span, axis),
         frechet=mean_frechet(path, human_paths) if span is not None else float("nan"),
         frechet_floor=frechet_floor(path[0], human_paths) if span is not None else float("nan"),
         arm_frechet=float("nan"),  # needs the keypoints: hmamp.eval.evaluate.run_trials

@@ -36,7 +36,7 @@ from hmamp.eval.figures import METHOD_LABEL, METHOD_ORDER, fig_blow, fig_curves,
 from hmamp.sim.env_config import EnvConfig
 
 # SPEC section 8: the authors' Table I, in their units (only ratios carry over).
-from hmamp.tasks.hammer.env import HammerEnv
+from hmamp.tasks import make_env
 AUTHORS_TABLE = {
     "knock_impulse": {"hmamp": 4238.0, "dppcp": 2351.0, "rl-noamp": 2507.0},
     "efficiency": {"hmamp": 1.56, "dppcp": 1.34, "rl-noamp": 1.26},
@@ -255,14 +255,14 @@ def strike_video(doc: dict, path: Path, size: tuple[int, int] = (480, 360), tail
         return "no trials"
     env_keys = {f.name for f in dataclasses.fields(EnvConfig)}
     settings = {k: v for k, v in doc.get("env", {}).items() if k in env_keys}
-    env = HammerEnv(dataclasses.replace(EnvConfig(), **{**settings, "num_envs": 1}))
+    env = make_env(dataclasses.replace(EnvConfig(), **{**settings, "num_envs": 1}))
     try:
         policy = None if doc["method"] == "dppcp" else doc.get("source")
         controller, _ = ev.make_controller(doc["method"], env.obs_layout, policy=policy)
     except UserError as e:
         return e.line()
     first = doc["per_trial"][0]
-    obs = env.reset(seed=int(doc.get("seed", 0)), nail_xy=np.array([[first["nail_x"], first["nail_y"]]]))
+    obs = env.reset(seed=int(doc.get("seed", 0)), placement=np.array([[first[k] for k in env.PLACEMENT]]))
     controller.reset(env)
     try:
         renderer = mujoco.Renderer(env.model, height=size[1], width=size[0])

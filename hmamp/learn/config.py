@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass, field
 
+from hmamp import tasks
 from hmamp.errors import UserError
 from hmamp.motion.features import FEATURE_DIM, HEAD_OFFSET, HEAD_POSITION, TOOL_AXIS
 from hmamp.sim.env_config import EnvConfig
@@ -260,6 +261,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     """Refuse values that would fail later, with a one-line error naming the option. The env's
     own fields are checked where the env is built (:func:`hmamp.sim.env_config.check_config`)."""
     p, a, m, bc = cfg.ppo, cfg.amp, cfg.motion, cfg.bc
+    tasks.task(cfg.env.task)
     cartesian = cfg.env.action_mode == "cartesian"
     checks = [
         (cfg.num_iterations >= 1, "num_iterations", "must be >= 1"),

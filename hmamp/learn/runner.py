@@ -71,7 +71,7 @@ class AMPRunner:
                              style_share)
         if cfg.init_from:
             self._init_from(cfg.init_from)
-        self.style = StyleReward(cfg, clips, self.num_envs, device, ranks, env.rewards) if cfg.style_weight > 0 else None
+        self.style = StyleReward(cfg, clips, self.num_envs, device, ranks, env.rewards, env.target_axis) if cfg.style_weight > 0 else None
         self.broadcast()
         if self.style is not None:
             self.style.reset(np.ones(self.num_envs, bool), env.keypoints(), env.targets())

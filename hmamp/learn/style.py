@@ -49,12 +49,14 @@ class StyleReward:
         num_envs: environments.  device: torch device of the discriminator.
         ranks: the training processes (:mod:`hmamp.learn.distributed`).
         task_rewards: the task's reward module (the env's ``rewards``): its style payout rule.
+        target_axis: (3,) the nail's outward axis (the env's ``target_axis``): the robot's
+            features are taken in the strike frame it spans (:func:`hmamp.motion.features.strike_plane_rotation`).
     """
 
     def __init__(self, cfg: TrainConfig, clips: list, num_envs: int, device: str = "cpu",
-                 ranks: distributed.Ranks = distributed.SINGLE, task_rewards=None) -> None:
+                 ranks: distributed.Ranks = distributed.SINGLE, task_rewards=None, target_axis=None) -> None:
         self.cfg, self.num_envs, self.device = cfg, num_envs, device
-        self.task_rewards = task_rewards
+        self.task_rewards, self.target_axis = task_rewards, target_axis
         m, a = cfg.motion, cfg.amp
         self.history_len = m.history
         self.feature_index = AMP_FEATURE_SETS[m.features]
@@ -79,7 +81,7 @@ class StyleReward:
 
     def features(self, keypoints: np.ndarray, target: np.ndarray) -> torch.Tensor:
         """The discriminator's feature frame (N, F) of robot keypoints (N, 7, 3) m and nail heads (N, 3) m."""
-        return torch.from_numpy(amp_features(keypoints, target)[..., self.feature_index]).to(self.device)
+        return torch.from_numpy(amp_features(keypoints, target, self.target_axis)[..., self.feature_index]).to(self.device)
 
     # --- during the rollout ---------------------------------------------------------------------
 

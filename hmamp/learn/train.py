@@ -25,8 +25,7 @@ from hmamp.learn.logger import METRICS_FILE, MetricsCSV
 from hmamp.learn.runner import CHECKPOINT_FILE, AMPRunner
 from hmamp.motion.clip import reference_clips
 from hmamp.motion.retime import cap_head_speed
-from hmamp.tasks.hammer.env import HammerEnv
-from hmamp.tasks.hammer.start_poses import motion_start_poses
+from hmamp.tasks import make_env
 
 CONFIG_FILE = "config.yaml"
 
@@ -57,9 +56,9 @@ def make_runner(cfg: TrainConfig, out_dir: str | Path | None = None, progress: b
     clips = reference_clips(cfg.motion.clips, cfg.motion.upswing_height) if needs_clips else []
     clips = [cap_head_speed(c, cfg.motion.speed_cap) for c in clips]
     # the strike's time budget uses exactly PPO's discount
-    env = HammerEnv(dataclasses.replace(cfg.env, reward_gamma=cfg.ppo.gamma), seed=seed)
+    env = make_env(dataclasses.replace(cfg.env, reward_gamma=cfg.ppo.gamma), seed=seed)
     if cfg.env.start_pose_fraction > 0:  # reference state initialisation from the clips
-        env.set_start_poses(motion_start_poses(env.model, env.cfg, clips, cfg.motion.time_scale))
+        env.use_reference_starts(clips, cfg.motion.time_scale)
     return AMPRunner(cfg, env, clips, device, out_dir, progress, ranks)
 
 

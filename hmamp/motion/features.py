@@ -1,7 +1,9 @@
 """The AMP feature function, one for human clips and robot states.
 
-Per frame, from the positions of the 7 feature roles (``FEATURE_ROLES``), in the strike-plane
-frame (yaw-rotated about z so that the target lies on +x from the pivot):
+Per frame, from the positions of the 7 feature roles (``FEATURE_ROLES``), in the strike frame of
+the point struck (:func:`strike_plane_rotation`): z along the nail's outward axis, x forward. For a
+nail in a table it is the world yaw-rotated about z so that the target lies on +x from the pivot;
+for a nail in a wall, x runs down the wall. The human clips strike a table nail.
 
 ====== ============================================================================
 index  feature
@@ -69,16 +71,23 @@ def _yaw_cos_sin(pivot: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.
     return np.where(ok, d[..., 0] / safe_r, 1.0), np.where(ok, d[..., 1] / safe_r, 0.0)
 
 
-def strike_plane_rotation(pivot: np.ndarray, target: np.ndarray | None) -> np.ndarray:
-    """Rotation matrices ``R (..., 3, 3)`` that map world vectors into the strike-plane frame.
+def strike_plane_rotation(pivot: np.ndarray, target: np.ndarray | None, axis: np.ndarray | None = None) -> np.ndarray:
+    """Rotation matrices ``R (..., 3, 3)`` that map world vectors into the strike frame.
 
-    ``R @ (target - pivot)`` lies on +x (its y is 0, x >= 0): a yaw about z only. ``target=None``,
-    or a target straight above/below the pivot, gives the identity.
+    The frame's z is ``axis`` (3,) or (..., 3), the nail's outward axis in world coordinates (the
+    way the head is drawn back from it); ``None`` is straight up, a nail in a horizontal surface.
+    Its x is forward: down the struck surface, or, where the surface is within 30 degrees of
+    horizontal (down is nearly the axis itself), away from the pivot. So for a table nail
+    ``R @ (target - pivot)`` lies on +x (its y is 0, x >= 0), a yaw about z only; for a wall nail
+    the wind-up rises (-x) and draws back from the wall (+z), as a person's does on a table.
+    ``target=None``, or a table target straight above/below the pivot, gives the identity.
     """
     pivot = np.asarray(pivot, dtype=np.float64)
     shape = pivot.shape[:-1]
     if target is None:
         return np.broadcast_to(np.eye(3), shape + (3, 3)).copy()
+    if axis is not None:
+        return _axis_frame(pivot, np.asarray(target, dtype=np.float64), np.asarray(axis, dtype=np.float64))
     c, s = _yaw_cos_sin(pivot, target)
     rot = np.zeros(np.broadcast_shapes(shape, c.shape) + (3, 3))
     rot[..., 0, 0] = c
@@ -89,13 +98,28 @@ def strike_plane_rotation(pivot: np.ndarray, target: np.ndarray | None) -> np.nd
     return rot
 
 
-def amp_features(keypoints: np.ndarray, target: np.ndarray | None = None) -> np.ndarray:
+
+def _axis_frame(pivot: np.ndarray, target: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """:func:`strike_plane_rotation` for a given outward ``axis``: rows (forward, axis x forward, axis)."""
+    z = unit(np.broadcast_to(axis, np.broadcast_shapes(pivot.shape, target.shape, axis.shape)))
+    down = np.array([0.0, 0.0, -1.0])
+    along = down - np.einsum("...i,i->...", z, down)[..., None] * z  # down, in the surface
+    away = target - pivot
+    away = away - np.einsum("...i,...i->...", z, away)[..., None] * z  # away from the pivot, in it
+    steep = _norm(along) > 0.5  # the surface is tilted more than 30 degrees from horizontal
+    x = unit(np.where(steep[..., None], along, away))
+    world_x = np.array([1.0, 0.0, 0.0])  # a target over the pivot has no forward: world x, as the identity
+    x = np.where((_norm(x) > 0.5)[..., None], x, unit(world_x - np.einsum("...i,i->...", z, world_x)[..., None] * z))
+    return np.stack([x, np.cross(z, x), z], axis=-2)
+
+def amp_features(keypoints: np.ndarray, target: np.ndarray | None = None, axis: np.ndarray | None = None) -> np.ndarray:
     """Discriminator features of each frame: ``(..., 7, 3)`` positions (m) -> ``(..., FEATURE_DIM)``.
 
     ``keypoints`` are in ``FEATURE_ROLES`` order, any leading batch shape (a clip ``(T, 7, 3)``,
     the robot ``(num_envs, 7, 3)``). ``target (..., 3)`` is the point struck (the nail head);
-    ``None`` means the keypoints are already in the strike-plane frame with the target at the
-    origin. Returns float32.
+    ``None`` means the keypoints are already in the strike frame with the target at the
+    origin. ``axis`` is the nail's outward axis (:func:`strike_plane_rotation`; ``None``: up).
+    Returns float32.
     """
     kp = np.asarray(keypoints, dtype=np.float64)
     if kp.shape[-2:] != (len(FEATURE_ROLES), 3):
@@ -106,7 +130,10 @@ def amp_features(keypoints: np.ndarray, target: np.ndarray | None = None) -> np.
     head = kp[..., HEAD, :] - kp[..., MID, :]
     to_head = kp[..., HEAD, :] - (0.0 if target is None else np.asarray(target, dtype=np.float64))
     seg = np.stack(np.broadcast_arrays(upper, fore, tool, head, to_head), axis=-2)  # (..., 5, 3)
-    if target is not None:  # yaw about z, as strike_plane_rotation, without building matrices
+    if target is not None and axis is not None:
+        rot = strike_plane_rotation(kp[..., PIVOT, :], target, axis)
+        seg = np.einsum("...ij,...kj->...ki", rot, seg)
+    elif target is not None:  # yaw about z, as strike_plane_rotation, without building matrices
         c, s = _yaw_cos_sin(kp[..., PIVOT, :], target)
         c, s = c[..., None], s[..., None]
         x, y = seg[..., 0].copy(), seg[..., 1].copy()

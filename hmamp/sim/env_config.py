@@ -15,6 +15,8 @@ class EnvConfig:
     """Environment settings (SI units). Saved with every training run.
 
     Attributes:
+        task: the task (:data:`hmamp.tasks.TASKS`, ``--task``): "hammer" (the nail in a block on
+            the table) or "wall-nail" (a nail in a vertical board).
         num_envs: environments stepped together.
         episode_steps: control steps per episode at most (152 = 3 s).
         control_dt: s, the policy's period (50 Hz).
@@ -75,6 +77,7 @@ class EnvConfig:
             where there is one; :mod:`hmamp.sim.warp_backend`).
     """
 
+    task: str = "hammer"
     num_envs: int = 64
     episode_steps: int = 152
     control_dt: float = 0.02

@@ -10,6 +10,7 @@ Entry points are strings, so that reading the registry imports no simulator.
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
 
 from hmamp.errors import UserError
@@ -37,3 +38,14 @@ def task(name: str) -> Task:
     if name not in TASKS:
         raise UserError(f"unknown task {name!r}, choose from {', '.join(TASKS)}", "--task")
     return TASKS[name]
+
+
+def env_class(name: str) -> type:
+    """The env class of task ``name`` (imports its simulator)."""
+    module, cls = task(name).env_entry_point.split(":")
+    return getattr(importlib.import_module(module), cls)
+
+
+def make_env(cfg, seed: int = 0, backend=None):
+    """The env of the task ``cfg.task`` (:class:`hmamp.sim.env_config.EnvConfig`)."""
+    return env_class(cfg.task)(cfg, seed=seed, backend=backend)

@@ -3,8 +3,8 @@
 A blow is knocked in the control step whose peak head-nail force first passes ``knock_force``
 while the head is *armed*. Its *contact* runs from its first contact substep until the contact
 separates, for at most ``BLOW_WINDOW`` s (which may run into the next control step); the head is
-armed at an episode's start and again once it has lifted ``clear_height`` above the nail head
-after a blow, so a hammer resting on the nail is no second blow.
+armed at an episode's start and again once it has drawn back ``clear_height`` from the nail head
+along the nail's outward axis after a blow, so a hammer resting on the nail is no second blow.
 
 The contact is split in two, here and nowhere else:
 
@@ -34,12 +34,14 @@ class Blows:
 
     Args:
         n: envs.  velocity_limit: (7,) rad/s, the joints' speed limits.  knock_force: N.
-        clear_height: m.  timestep: s, the physics substep.
+        clear_height: m.  timestep: s, the physics substep.  axis: (3,) the nail's outward axis
+        (unit; up for a nail in a table): the head closes on the nail against it and clears it along it.
     """
 
     def __init__(self, n: int, velocity_limit: np.ndarray, knock_force: float, clear_height: float,
-                 timestep: float) -> None:
+                 timestep: float, axis=(0.0, 0.0, 1.0)) -> None:
         self.velocity_limit, self.knock_force, self.clear_height = velocity_limit, knock_force, clear_height
+        self.axis = np.asarray(axis, dtype=np.float64)
         self.timestep = timestep
         self.window = int(round(BLOW_WINDOW / timestep))  # substeps
         self.count = np.zeros(n, np.int64)  # blows counted this episode
@@ -101,16 +103,17 @@ class Blows:
             self.left = np.maximum(self.left - on, 0)
             self.phase = np.where(self.left > 0, self.phase, NONE)
         over = open_ & (self.left == 0)  # (also when its contact ended exactly at the last step's end)
-        self.armed |= (self.left == 0) & (head[:, 2] - nail[:, 2] >= self.clear_height)
+        self.armed |= (self.left == 0) & ((head - nail) @ self.axis >= self.clear_height)
         return {"knock": knock, "over": over, "impulse": impulse, "impact_impulse": impact,
                 "pressing_impulse": impulse - impact, "impact_time": impact_time, "contact_time": contact_time}
 
     def _closing_speed(self, contact: np.ndarray, head_sub: np.ndarray) -> np.ndarray:
-        """The head's downward speed (N,) m/s over the substep before the step's first contact."""
+        """The head's speed toward the nail (N,) m/s, against its axis, over the substep before the
+        step's first contact."""
         heads = np.concatenate([self.head_hist, head_sub], axis=1)
         k = np.argmax(contact, axis=1) + 2  # the first contact's index in ``heads``
         rows = np.arange(len(k))
-        return (heads[rows, k - 2, 2] - heads[rows, k - 1, 2]) / self.timestep
+        return (heads[rows, k - 2] - heads[rows, k - 1]) @ self.axis / self.timestep
 
     def impact(self, fmag: np.ndarray, head: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Head speed (N,) m/s and joint speeds as fractions of their limits (N, 7) over the substep

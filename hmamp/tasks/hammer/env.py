@@ -19,6 +19,7 @@ from hmamp.sim.scene import TABLE_Z
 from hmamp.tasks.hammer import rewards
 from hmamp.tasks.hammer.blows import Blows
 from hmamp.tasks.hammer.scene import load_model
+from hmamp.tasks.hammer.start_poses import motion_start_poses
 
 FAILURE_CONTACTS = ("self", "table", "block")  # the arm on its base; arm or hammer on the table; on the nail block
 
@@ -27,6 +28,7 @@ class HammerEnv(ArmEnv):
     """Batched hammering environments with per-env auto-reset."""
 
     FRICTION_GEOMS = ("hammer_head", "nail")
+    target_axis = np.array([0.0, 0.0, 1.0])  # the nail's outward axis (world): the strike frame's z
     rewards = rewards  # the task's reward and style payout rule, for the learner
 
     @staticmethod
@@ -40,22 +42,32 @@ class HammerEnv(ArmEnv):
         hn = sensor_slice(model, "head_nail")
         self._s_force = slice(hn.start + 1, hn.stop)
         self._s_fail = [sensor_slice(model, f"{s}_contact").start for s in ("self", "world", "block")]
-        self.blows = Blows(n, self.velocity_limit, self.cfg.knock_force, self.cfg.clear_height, self.backend.timestep)
+        self.blows = Blows(n, self.velocity_limit, self.cfg.knock_force, self.cfg.clear_height, self.backend.timestep,
+                           self.target_axis)
         self._return = np.zeros(n)
         self._nail_xy = np.zeros((n, 2))
         self.start_poses = None  # a hmamp.tasks.hammer.start_poses.StartPoses, see set_start_poses
         self.reset()
 
     # -- reset ------------------------------------------------------------------------------
-    def reset(self, seed: int | None = None, nail_xy: np.ndarray | None = None) -> np.ndarray:
-        """Reset all envs; ``nail_xy`` (N, 2) fixes the nail positions (else uniform in the region)."""
+    PLACEMENT = ("nail_x", "nail_y")  # what a placement's two numbers are: the nail's place on the table, m
+
+    @classmethod
+    def placements(cls, cfg: EnvConfig, n: int, seed: int) -> np.ndarray:
+        """``(n, 2)`` placements (:data:`PLACEMENT`), uniform over the nail region, from ``seed`` only."""
+        rng = np.random.default_rng([seed, 0x4E41494C])  # a stream of its own: "NAIL"
+        return np.stack([rng.uniform(*cfg.nail_x, n), rng.uniform(*cfg.nail_y, n)], axis=1)
+
+    def reset(self, seed: int | None = None, placement: np.ndarray | None = None) -> np.ndarray:
+        """Reset all envs; ``placement`` (N, 2) fixes the nails (:data:`PLACEMENT`; else at random)."""
         if seed is not None:
             self.rng = np.random.default_rng(seed)
-        if nail_xy is not None:
-            nail_xy = np.asarray(nail_xy, np.float64)
-            if nail_xy.shape != (self.num_envs, 2) or not np.isfinite(nail_xy).all():
-                raise UserError(f"nail_xy must be a finite ({self.num_envs}, 2) array, got shape {nail_xy.shape}", "reset(nail_xy)")
-        self._reset_envs(np.arange(self.num_envs), nail_xy)
+        if placement is not None:
+            placement = np.asarray(placement, np.float64)
+            if placement.shape != (self.num_envs, 2) or not np.isfinite(placement).all():
+                raise UserError(f"placement must be a finite ({self.num_envs}, 2) array, got shape {placement.shape}",
+                                "reset(placement)")
+        self._reset_envs(np.arange(self.num_envs), placement)
         return self._observe()
 
     def _reset_envs(self, ids: np.ndarray, nail_xy: np.ndarray | None = None) -> None:
@@ -78,6 +90,10 @@ class HammerEnv(ArmEnv):
         self.blows.reset(ids, self.backend.sensordata[ids][:, self._s_kp[HEAD]], qd)
         self._return[ids] = 0.0
 
+    def use_reference_starts(self, clips: list, time_scale: float) -> None:
+        """Reference starts from ``clips`` played ``time_scale`` x slower (:func:`.start_poses.motion_start_poses`)."""
+        self.set_start_poses(motion_start_poses(self.model, self.cfg, clips, time_scale))
+
     def set_start_poses(self, start_poses) -> None:
         """Use ``start_poses`` (:class:`hmamp.tasks.hammer.start_poses.StartPoses`) for the fraction
         ``cfg.start_pose_fraction`` of the episodes that start from now on."""
@@ -95,7 +111,8 @@ class HammerEnv(ArmEnv):
         ends = self._blows_and_ends(force, fmag, head, nail, sens, arm["head_sub"], diverged)
         peak_force = fmag.max(axis=1)
         terms, reward, budget, rest = rewards.goal_terms(
-            self.cfg, self._step, peak_force, ends["knock"], ends["blows_done"] & ~ends["failure"], head, nail, diverged)
+            self.cfg, self._step, peak_force, ends["knock"], ends["blows_done"] & ~ends["failure"], head, nail, diverged,
+            self.target_axis)
         self._return += reward
         info = self._info(ends, terms, budget, rest, arm, force, fmag, qvel, nail, last, diverged)
         ids = np.flatnonzero(ends["done"])

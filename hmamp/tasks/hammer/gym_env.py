@@ -37,10 +37,10 @@ class HammerGymEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        nail = None if not options or "nail_xy" not in options else np.asarray(options["nail_xy"], np.float64).reshape(1, 2)
+        nail = None if not options or "placement" not in options else np.asarray(options["placement"], np.float64).reshape(1, 2)
         if seed is None and self.np_random is not None:
             seed = int(self.np_random.integers(2**31))
-        obs = self.env.reset(seed=seed, nail_xy=nail)
+        obs = self.env.reset(seed=seed, placement=nail)
         return obs[0], {}
 
     def step(self, action):
@@ -76,8 +76,8 @@ class HammerVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        nail = None if not options else options.get("nail_xy")
-        return self.env.reset(seed=seed, nail_xy=nail), {}
+        nail = None if not options else options.get("placement")
+        return self.env.reset(seed=seed, placement=nail), {}
 
     def step(self, actions):
         obs, rew, term, trunc, info = self.env.step(actions)

@@ -40,24 +40,27 @@ def distance(cfg: EnvConfig, head: np.ndarray, nail: np.ndarray, rest: np.ndarra
     return cfg.w_distance * (1.0 - np.tanh(np.linalg.norm(head - nail, axis=1))) * (1.0 + rest)
 
 
-def aim(cfg: EnvConfig, head: np.ndarray, nail: np.ndarray, rest: np.ndarray) -> np.ndarray:
-    """``w_aim * (1 - tanh(d_xy / aim_scale))``, ``d_xy`` m the face's distance from the nail's
-    axis: sharp where the distance term is flat, so the head held above the nail is paid for being
-    over it (a descent from there lands on the nail, not on the block)."""
-    off_axis = np.linalg.norm((head - nail)[:, :2], axis=1)
+def aim(cfg: EnvConfig, head: np.ndarray, nail: np.ndarray, rest: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """``w_aim * (1 - tanh(d_axis / aim_scale))``, ``d_axis`` m the face's distance from the nail's
+    outward ``axis`` (3,) (for a table nail its horizontal distance): sharp where the distance term
+    is flat, so the head held over the nail is paid for being there (a strike from there lands on
+    the nail, not on the block)."""
+    d = head - nail
+    off_axis = np.linalg.norm(d - (d @ axis)[:, None] * axis, axis=1)
     return cfg.w_aim * (1.0 - np.tanh(off_axis / cfg.aim_scale)) * (1.0 + rest)
 
 
 def goal_terms(cfg: EnvConfig, step: np.ndarray, peak_force: np.ndarray, knock: np.ndarray,
-               ended_by_blows: np.ndarray, head: np.ndarray, nail: np.ndarray, diverged: np.ndarray):
+               ended_by_blows: np.ndarray, head: np.ndarray, nail: np.ndarray, diverged: np.ndarray,
+               axis: np.ndarray):
     """The weighted goal terms of a step that ends at episode ``step`` (1 = the first), a diverged
-    env paid 0. Returns ``(terms {name: (N,) float32}, reward (N,) float64, knock budget, rest)``."""
+    env paid 0; ``axis`` (3,) the nail's outward axis. Returns ``(terms {name: (N,) float32}, reward (N,) float64, knock budget, rest)``."""
     budget = knock_budget(cfg, step - 1)
     rest = rest_of_episode(cfg, step) * ended_by_blows
     terms = {
         "force": force(cfg, peak_force, knock, budget),
         "distance": distance(cfg, head, nail, rest),
-        "aim": aim(cfg, head, nail, rest),
+        "aim": aim(cfg, head, nail, rest, axis),
     }
     reward = np.where(diverged, 0.0, sum(terms.values()))
     terms = {k: np.where(diverged, 0.0, v).astype(np.float32) for k, v in terms.items()}
