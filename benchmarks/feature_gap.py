@@ -24,7 +24,6 @@ from hmamp.motion.dataset import clip_features
 from hmamp.motion.features import amp_features
 from hmamp.sim.env_config import EnvConfig
 from hmamp.tasks.hammer.env import HammerEnv
-from hmamp.tasks.hammer.start_poses import motion_start_poses
 
 COLUMNS = ("upper_x", "upper_y", "upper_z", "fore_x", "fore_y", "fore_z", "tool_x", "tool_y", "tool_z",
            "elbow", "wrist", "face_x", "face_y", "face_z", "head_x", "head_y", "head_z")
@@ -40,7 +39,7 @@ def separation(a: np.ndarray, b: np.ndarray) -> float:
 
 def start_pose_features(clips, time_scale: float, n: int, seed: int) -> np.ndarray:
     env = HammerEnv(EnvConfig(num_envs=n, threads=1, start_pose_fraction=1.0), seed=seed)
-    env.set_start_poses(motion_start_poses(env.model, env.cfg, clips, time_scale))
+    env.use_reference_starts(clips, time_scale)
     env.reset(seed=seed)
     return amp_features(env.keypoints(), env.targets())
 

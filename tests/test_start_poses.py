@@ -12,6 +12,12 @@ from hmamp.tasks.hammer.start_poses import reference_start_poses, tool_pitch
 NAILS = np.array([[0.6, 0.0], [0.5, 0.15], [0.7, -0.18], [0.48, -0.05]])
 
 
+def rows(radii):
+    """Start-pose table rows for table nails at these distances (m) from the base on +x."""
+    r = np.asarray(radii, np.float64)
+    return r, np.column_stack([r, np.zeros_like(r), np.full_like(r, NAIL_HEAD_Z)])
+
+
 def test_tool_pitch_known_answers():
     np.testing.assert_allclose(tool_pitch(np.array([[1.0, 0, 0], [0, 0, 1.0], [-1.0, 0, 0], [1.0, 0, -1.0]])),
                                [0.0, np.pi / 2, np.pi, -np.pi / 4])
@@ -22,7 +28,7 @@ def posed_env():
     env = HammerEnv(EnvConfig(num_envs=4, threads=1, randomize=False, obs_noise=False, start_pose_fraction=1.0))
     offsets = np.array([[0.0, 0.0, 0.15], [0.0, 0.0, 0.3], [-0.1, 0.0, 0.45]])
     pitches = np.radians([10.0, 15.0, 110.0])
-    table = reference_start_poses(env.model, offsets, pitches, np.array([0.5, 0.6, 0.7]), NAIL_HEAD_Z)
+    table = reference_start_poses(env.model, offsets, pitches, *rows([0.5, 0.6, 0.7]))
     env.set_start_poses(table)
     return env, offsets, pitches, table
 
@@ -52,14 +58,14 @@ def test_start_pose_fraction_zero_starts_at_home(posed_env):
 def test_unreachable_reference_is_refused(posed_env):
     env, *_ = posed_env
     with pytest.raises(ValueError, match="reachable"):
-        reference_start_poses(env.model, np.array([[0.0, 0.0, 3.0]]), np.zeros(1), np.array([0.6]), NAIL_HEAD_Z)
+        reference_start_poses(env.model, np.array([[0.0, 0.0, 3.0]]), np.zeros(1), *rows([0.6]))
 
 
 def test_start_velocities_move_the_head_and_hammer_as_the_reference_does(posed_env):
     env, offsets, pitches, _ = posed_env
     head_v = np.array([[0.0, 0.0, -0.3], [0.2, 0.0, -0.2], [0.1, 0.0, 0.3]])  # m/s
     rates = np.array([-0.5, 0.0, 1.0])  # rad/s
-    table = reference_start_poses(env.model, offsets, pitches, np.array([0.6]), NAIL_HEAD_Z, head_v, rates)
+    table = reference_start_poses(env.model, offsets, pitches, *rows([0.6]), head_v, rates)
     h = 1e-3  # s: a finite difference along the table's joint velocities (features are float32)
     for m in range(len(offsets)):
         q, qd = table.poses[0, m], table.velocities[0, m]
@@ -79,7 +85,7 @@ def _head_and_axis(env, q):
 def test_moving_starts_respect_the_speed_limits(posed_env):
     env, offsets, pitches, _ = posed_env
     head_v = np.array([[0.0, 0.0, -5.0], [0.0, 0.0, -0.05], [0.0, 0.0, 5.0]])  # the first and last too fast
-    table = reference_start_poses(env.model, offsets, pitches, np.array([0.5, 0.6, 0.7]), NAIL_HEAD_Z, head_v)
+    table = reference_start_poses(env.model, offsets, pitches, *rows([0.5, 0.6, 0.7]), head_v)
     moving = HammerEnv(EnvConfig(num_envs=4, threads=1, randomize=False, obs_noise=False, start_pose_fraction=1.0,
                                  start_pose_velocity=True))
     moving.set_start_poses(table)
@@ -90,7 +96,7 @@ def test_moving_starts_respect_the_speed_limits(posed_env):
         assert (np.abs(qd) <= limit + 1e-9).all() and (np.abs(qd).max(axis=1) > 0).all()
         sampled = np.argmin(np.abs(amp_features(moving.keypoints(), moving.targets())[:, 16:17] - offsets[None, :, 2]), axis=1)
         for i, m in enumerate(sampled):  # a direction kept: scaled down as a whole, never clipped per joint
-            v = table.velocities[np.argmin(np.abs(table.radii - np.hypot(*NAILS[i]))), m]
+            v = table.velocities[np.argmin(np.abs(table.rows - np.hypot(*NAILS[i]))), m]
             np.testing.assert_allclose(qd[i] / np.abs(qd[i]).max(), v / np.abs(v).max(), atol=1e-6)
     posed_env[0].reset(placement=NAILS)
     np.testing.assert_allclose(posed_env[0].backend.qvel[:, :7], 0.0)  # start_pose_velocity off: at rest

@@ -82,6 +82,8 @@ class ArmEnv:
 
     FRICTION_GEOMS = ("hammer_head",)  # geoms whose friction is randomised per episode; a task adds its own
 
+    HOME_QPOS = gen3.HOME_QPOS  # rad: where episodes start, the null-space drift's rest and absolute actions' zero
+
     def __init__(self, cfg: EnvConfig | None = None, seed: int = 0, backend: PhysicsBackend | None = None) -> None:
         self.cfg = cfg = check_config(cfg or EnvConfig())
         self.nsub = int(round(cfg.control_dt / cfg.timestep))
@@ -99,8 +101,8 @@ class ArmEnv:
         self.obs_layout = obs_layout(self.action_dim)
         self.obs_dim = sum(s for _, s in self.obs_layout)
         self._head_jacobian = HeadJacobian(model) if cfg.action_mode == "cartesian" else None
-        self.default_qpos = gen3.HOME_QPOS.astype(np.float32)
-        self._home = gen3.HOME_QPOS.astype(np.float64)
+        self.default_qpos = np.asarray(self.HOME_QPOS, np.float32)
+        self._home = np.asarray(self.HOME_QPOS, np.float64)
 
         self._q_lo, self._q_hi = gen3.POSITION_LOWER.copy(), gen3.POSITION_UPPER.copy()
         self._vmax = REFERENCE_SPEED_FRACTION * gen3.VELOCITY_LIMIT

@@ -18,16 +18,18 @@ from hmamp.sim.backend import PhysicsBackend
 from hmamp.sim.scene import TABLE_Z
 from hmamp.tasks.hammer import rewards
 from hmamp.tasks.hammer.blows import Blows
-from hmamp.tasks.hammer.scene import load_model
-from hmamp.tasks.hammer.start_poses import motion_start_poses
+from hmamp.tasks.hammer.scene import NAIL_HEAD_Z, load_model
+from hmamp.tasks.hammer.start_poses import NUM_RADII, motion_start_poses
 
 FAILURE_CONTACTS = ("self", "table", "block")  # the arm on its base; arm or hammer on the table; on the nail block
+CONTACT_SENSORS = ("self", "world", "block")  # the scene's ``<name>_contact`` sensors of those
 
 
 class HammerEnv(ArmEnv):
     """Batched hammering environments with per-env auto-reset."""
 
     FRICTION_GEOMS = ("hammer_head", "nail")
+    FAILURE_CONTACTS, CONTACT_SENSORS = FAILURE_CONTACTS, CONTACT_SENSORS
     target_axis = np.array([0.0, 0.0, 1.0])  # the nail's outward axis (world): the strike frame's z
     rewards = rewards  # the task's reward and style payout rule, for the learner
 
@@ -41,11 +43,11 @@ class HammerEnv(ArmEnv):
         self._s_nail, self._s_depth = sensor_slice(model, "nail_head"), sensor_slice(model, "nail_depth")
         hn = sensor_slice(model, "head_nail")
         self._s_force = slice(hn.start + 1, hn.stop)
-        self._s_fail = [sensor_slice(model, f"{s}_contact").start for s in ("self", "world", "block")]
+        self._s_fail = [sensor_slice(model, f"{s}_contact").start for s in self.CONTACT_SENSORS]
         self.blows = Blows(n, self.velocity_limit, self.cfg.knock_force, self.cfg.clear_height, self.backend.timestep,
                            self.target_axis)
         self._return = np.zeros(n)
-        self._nail_xy = np.zeros((n, 2))
+        self._placement = np.zeros((n, 2))
         self.start_poses = None  # a hmamp.tasks.hammer.start_poses.StartPoses, see set_start_poses
         self.reset()
 
@@ -70,20 +72,28 @@ class HammerEnv(ArmEnv):
         self._reset_envs(np.arange(self.num_envs), placement)
         return self._observe()
 
-    def _reset_envs(self, ids: np.ndarray, nail_xy: np.ndarray | None = None) -> None:
+    def _draw_placements(self, k: int) -> np.ndarray:
+        """``k`` random placements (:data:`PLACEMENT`) for episodes that start."""
+        return np.stack([self.rng.uniform(*self.cfg.nail_x, k), self.rng.uniform(*self.cfg.nail_y, k)], axis=1)
+
+    def _place(self, ids: np.ndarray, placement: np.ndarray) -> None:
+        """Put the nails of envs ``ids`` at ``placement`` (k, 2): the block's mocap body on the table."""
+        self.backend.set_body_pos(ids, "nail_block", np.column_stack([placement, np.full(len(ids), TABLE_Z)]))
+
+    def _reset_envs(self, ids: np.ndarray, placement: np.ndarray | None = None) -> None:
         cfg, k = self.cfg, len(ids)
         if k == 0:
             return
-        if nail_xy is None:
-            nail_xy = np.stack([self.rng.uniform(*cfg.nail_x, k), self.rng.uniform(*cfg.nail_y, k)], axis=1)
-        self._nail_xy[ids] = nail_xy
-        self.backend.set_body_pos(ids, "nail_block", np.column_stack([nail_xy, np.full(k, TABLE_Z)]))
+        if placement is None:
+            placement = self._draw_placements(k)
+        self._placement[ids] = placement
+        self._place(ids, placement)
         self._randomize_dynamics(ids)
         pose, qd = np.tile(self._home, (k, 1)), np.zeros((k, 7))
         if cfg.start_pose_fraction > 0 and self.start_poses is not None:
             ref = self.rng.random(k) < cfg.start_pose_fraction
             if ref.any():
-                pose[ref], v = self.start_poses.sample(nail_xy[ref], self.rng)
+                pose[ref], v = self.start_poses.sample(*self._start_pose_keys(placement[ref]), self.rng)
                 if cfg.start_pose_velocity:
                     qd[ref] = self._within_speed_limits(v)
         self._set_arm_state(ids, pose, qd)
@@ -91,8 +101,19 @@ class HammerEnv(ArmEnv):
         self._return[ids] = 0.0
 
     def use_reference_starts(self, clips: list, time_scale: float) -> None:
-        """Reference starts from ``clips`` played ``time_scale`` x slower (:func:`.start_poses.motion_start_poses`)."""
-        self.set_start_poses(motion_start_poses(self.model, self.cfg, clips, time_scale))
+        """Reference starts from ``clips`` played ``time_scale`` x slower (:func:`.start_poses.motion_start_poses`)
+        for nails across the region, at distances from the base on +x (joint 1 turns them toward a nail)."""
+        x_lo, x_hi = self.cfg.nail_x
+        y_far = max(abs(self.cfg.nail_y[0]), abs(self.cfg.nail_y[1]))
+        y_near = 0.0 if self.cfg.nail_y[0] <= 0.0 <= self.cfg.nail_y[1] else min(map(abs, self.cfg.nail_y))
+        radii = np.linspace(np.hypot(x_lo, y_near), np.hypot(x_hi, y_far), NUM_RADII)
+        nails = np.column_stack([radii, np.zeros_like(radii), np.full_like(radii, NAIL_HEAD_Z)])
+        self.set_start_poses(motion_start_poses(self.model, self.cfg, clips, time_scale, radii, nails))
+
+    def _start_pose_keys(self, placement: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A start-pose table's row key (the nail's distance from the base, m) and the turn of
+        joint 1 toward the nail (rad) for placements (k, 2)."""
+        return np.hypot(placement[:, 0], placement[:, 1]), np.arctan2(placement[:, 1], placement[:, 0])
 
     def set_start_poses(self, start_poses) -> None:
         """Use ``start_poses`` (:class:`hmamp.tasks.hammer.start_poses.StartPoses`) for the fraction
@@ -163,7 +184,7 @@ class HammerEnv(ArmEnv):
             "success": ends["success"],
             "failure": failure,
             # which contact ended a failed episode (several can in one step)
-            "failure_contacts": {k: ends["contacts"][:, i] & failure for i, k in enumerate(FAILURE_CONTACTS)},
+            "failure_contacts": {k: ends["contacts"][:, i] & failure for i, k in enumerate(self.FAILURE_CONTACTS)},
             "keypoints": arm["keypoints"].astype(np.float32),
             "target": nail.astype(np.float32),
             "signals": {

@@ -14,16 +14,21 @@ from hmamp.sim.ik import joint_ranges, solve_pose
 
 
 def solve_ik(model: mujoco.MjModel, head_target: np.ndarray, q0: np.ndarray | None = None,
-             iters: int = 200, site: str = "head", pitch: float = 0.0) -> np.ndarray:
+             iters: int = 200, site: str = "head", pitch: float = 0.0, frame: np.ndarray | None = None) -> np.ndarray:
     """Joint angles (7,) that put ``site`` at ``head_target`` with the hammer face down and the
     handle pointing radially away from the base (damped least squares, position + orientation).
     ``pitch`` (rad) tilts the hammer about the horizontal axis across the strike plane: positive
-    raises the handle's far end (the face turns toward the base, as at the top of a wind-up)."""
-    yaw = np.arctan2(head_target[1], head_target[0])
-    c, s = np.cos(yaw), np.sin(yaw)
+    raises the handle's far end (the face turns toward the base, as at the top of a wind-up).
+    ``frame`` (3, 3): the strike frame's axes in the world, as columns; "down" and "radial" are
+    then its -z and +x (a wall nail's frame turns the face toward the wall). ``None``: the
+    table's, yawed toward ``head_target``."""
+    if frame is None:
+        yaw = np.arctan2(head_target[1], head_target[0])
+        c, s = np.cos(yaw), np.sin(yaw)
+        frame = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
     cp, sp = np.cos(pitch), np.sin(pitch)
     r_pitch = np.array([[cp, 0, -sp], [0, 1.0, 0], [sp, 0, cp]])  # about -y: x tilts up
-    r_target = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]]) @ r_pitch  # hammer axes: x radial, z up
+    r_target = frame @ r_pitch  # hammer axes: x radial, z up
     arm = np.arange(7)
     lo, hi = joint_ranges(model, arm)
     return solve_pose(model, mujoco.MjData(model), model.site(site).id, gen3.HOME_QPOS if q0 is None else q0,

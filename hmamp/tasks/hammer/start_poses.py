@@ -1,9 +1,10 @@
 """Start poses along a reference swing: reference state initialisation (Peng et al., AMP).
 
-A table of joint angles, one per (nail distance, reference frame), that put the hammer head
-where the reference puts it relative to the point struck, with the hammer pitched as the
-reference's tool axis. Nails anywhere on the table are served by turning joint 1 (a vertical
-axis through the base origin) toward the nail, so the table needs only the nail's distance.
+A table of joint angles, one per (table row, reference frame), that put the hammer head where
+the reference puts it relative to the point struck, in the nail's strike frame, with the hammer
+pitched as the reference's tool axis. A row is a nail on the base's +x side: for the table nail
+one per distance from the base; nails anywhere else are served by turning joint 1 (a vertical
+axis through the base origin) toward the nail. A task gives the rows' nails and its frame.
 :func:`motion_start_poses` makes the table from the motion clips of a run (both halves of the
 concept live here). Training episodes can start from these poses (``EnvConfig.start_pose_fraction``): the learner
 then meets the raised, wound-up states of a human swing from the first iteration. With the
@@ -21,7 +22,6 @@ import numpy as np
 from hmamp.motion.dataset import clip_features
 from hmamp.motion.features import HEAD_POSITION, TOOL_AXIS
 from hmamp.sim import gen3
-from hmamp.tasks.hammer.scene import NAIL_HEAD_Z
 from hmamp.tasks.hammer.scripted import solve_ik
 from hmamp.sim.task_space import HeadJacobian, joint_velocities
 
@@ -33,26 +33,27 @@ NUM_RADII = 6  # nail distances in the table
 
 @dataclass
 class StartPoses:
-    """``poses (R, M, 7)`` rad for nails at ``radii (R,)`` m from the base on +x, and the
-    reference frames they come from (``frames (M,)``, indices into the offsets given).
+    """``poses (R, M, 7)`` rad for the nails of the rows, keyed by ``rows (R,)`` (m: the hammer
+    task's distance from the base), and the reference frames they come from (``frames (M,)``,
+    indices into the offsets given).
     ``velocities (R, M, 7)`` rad/s: the joint velocities of the reference there (zeros when
     none were given; a turn of joint 1 toward the nail leaves them unchanged).
     ``yaw_sign``: +1 if joint 1 turns the arm counter-clockwise seen from above, else -1."""
 
-    radii: np.ndarray
+    rows: np.ndarray
     poses: np.ndarray
     frames: np.ndarray
     yaw_sign: float
     velocities: np.ndarray | None = None
 
-    def sample(self, nail_xy: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """One random reference pose (k, 7) rad per nail ``nail_xy (k, 2)``, turned toward it,
-        and its joint velocities (k, 7) rad/s."""
-        r = np.hypot(nail_xy[:, 0], nail_xy[:, 1])
-        ri = np.argmin(np.abs(self.radii[None, :] - r[:, None]), axis=1)
-        mi = rng.integers(0, self.poses.shape[1], len(nail_xy))
+    def sample(self, keys: np.ndarray, turn: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """One random reference pose (k, 7) rad per nail, from the row nearest its key (k,),
+        turned by ``turn`` (k,) rad about the base's vertical axis toward it, and its joint
+        velocities (k, 7) rad/s."""
+        ri = np.argmin(np.abs(self.rows[None, :] - np.asarray(keys)[:, None]), axis=1)
+        mi = rng.integers(0, self.poses.shape[1], len(ri))
         q = self.poses[ri, mi].copy()
-        q[:, 0] += self.yaw_sign * np.arctan2(nail_xy[:, 1], nail_xy[:, 0])
+        q[:, 0] += self.yaw_sign * np.asarray(turn)
         qd = np.zeros_like(q) if self.velocities is None else self.velocities[ri, mi].copy()
         return q, qd
 
@@ -63,21 +64,26 @@ def tool_pitch(tool_axis: np.ndarray) -> np.ndarray:
     return np.arctan2(tool_axis[..., 2], tool_axis[..., 0])
 
 
-def joint_velocity(jacobian: HeadJacobian, q: np.ndarray, head_velocity: np.ndarray, pitch_rate: float) -> np.ndarray:
+def joint_velocity(jacobian: HeadJacobian, q: np.ndarray, head_velocity: np.ndarray, pitch_rate: float,
+                   frame: np.ndarray = np.eye(3)) -> np.ndarray:
     """Joint velocities (7,) rad/s that move the head at ``head_velocity (3,)`` m/s and pitch the
-    hammer at ``pitch_rate`` rad/s (:func:`tool_pitch`, strike plane = the world x-z plane), at
-    joint angles ``q``: the minimum-norm (damped least squares) solution for the head's 6-D twist,
-    with no roll or yaw rate of the hammer."""
-    twist = np.concatenate([head_velocity, [0.0, -pitch_rate, 0.0]])  # pitching up turns about -y
+    hammer at ``pitch_rate`` rad/s (:func:`tool_pitch`), both in the strike frame whose axes in
+    the world are the columns of ``frame`` (3, 3), at joint angles ``q``: the minimum-norm (damped
+    least squares) solution for the head's 6-D twist, with no roll or yaw rate of the hammer."""
+    twist = np.concatenate([frame @ head_velocity, frame @ [0.0, -pitch_rate, 0.0]])  # pitching up turns about -y
     q = np.asarray(q, np.float64)[None]
     return joint_velocities(jacobian(q), twist[None], q, q, null_gain=0.0, damping=1e-6)[0]
 
 
 def reference_start_poses(model: mujoco.MjModel, head_offsets: np.ndarray, pitches: np.ndarray,
-                          radii: np.ndarray, nail_head_z: float, head_velocities: np.ndarray | None = None,
-                          pitch_rates: np.ndarray | None = None) -> StartPoses:
-    """Solve the table. ``head_offsets (M, 3)`` m, head minus target in the strike-plane frame;
-    ``pitches (M,)`` rad (:func:`tool_pitch`); nails at ``radii`` m on +x, heads at ``nail_head_z``.
+                          rows: np.ndarray, nails: np.ndarray, head_velocities: np.ndarray | None = None,
+                          pitch_rates: np.ndarray | None = None, frame: np.ndarray | None = None,
+                          home: np.ndarray = gen3.HOME_QPOS) -> StartPoses:
+    """Solve the table. ``head_offsets (M, 3)`` m, head minus target in the strike frame;
+    ``pitches (M,)`` rad (:func:`tool_pitch`); the rows' keys ``rows (R,)`` and nail heads
+    ``nails (R, 3)`` m (on the base's +x side); ``frame`` (3, 3) the strike frame's axes in the
+    world, as columns (``None``: the table's, yawed toward each head target, as
+    :func:`hmamp.tasks.hammer.scripted.solve_ik`); ``home`` (7,) rad the first warm start.
     ``head_velocities (M, 3)`` m/s and ``pitch_rates (M,)`` rad/s, if given, fill the table's
     joint velocities (:func:`joint_velocity`).
 
@@ -85,18 +91,18 @@ def reference_start_poses(model: mujoco.MjModel, head_offsets: np.ndarray, pitch
     Raises ``ValueError`` when none is left.
     """
     head_offsets = np.asarray(head_offsets, np.float64)
-    radii = np.asarray(radii, np.float64)
+    nails, home = np.asarray(nails, np.float64), np.asarray(home, np.float64)
     data = mujoco.MjData(model)
     sid = model.site("head").id
-    poses = np.zeros((len(radii), len(head_offsets), 7))
+    poses = np.zeros((len(nails), len(head_offsets), 7))
     ok = np.ones(len(head_offsets), bool)
-    for i, r in enumerate(radii):
-        q = gen3.HOME_QPOS.astype(np.float64)
+    for i, nail in enumerate(nails):
+        q = home.copy()
         for m in np.argsort(head_offsets[:, 2]):  # low to high, each warm-started from the last
-            target = np.array([r, 0.0, nail_head_z]) + head_offsets[m]
+            target = nail + (head_offsets[m] if frame is None else frame @ head_offsets[m])
             best, best_err = q, np.inf
-            for start in (q, gen3.HOME_QPOS):  # the warm start can sit in a worse branch
-                cand = solve_ik(model, target, start, pitch=float(pitches[m]))
+            for start in (q, home):  # the warm start can sit in a worse branch
+                cand = solve_ik(model, target, start, pitch=float(pitches[m]), frame=frame)
                 data.qpos[:7] = cand
                 mujoco.mj_kinematics(model, data)
                 err = np.linalg.norm(data.site_xpos[sid] - target)
@@ -114,16 +120,18 @@ def reference_start_poses(model: mujoco.MjModel, head_offsets: np.ndarray, pitch
     if head_velocities is not None:
         rates = np.zeros(len(head_offsets)) if pitch_rates is None else np.asarray(pitch_rates, np.float64)
         jacobian = HeadJacobian(model)
-        velocities = np.array([[joint_velocity(jacobian, poses[i, m], head_velocities[m], rates[m]) for m in keep]
-                               for i in range(len(radii))]).reshape(len(radii), len(keep), 7)
-    return StartPoses(radii, poses[:, keep], keep, yaw_sign, velocities)
+        axes = np.eye(3) if frame is None else frame
+        velocities = np.array([[joint_velocity(jacobian, poses[i, m], head_velocities[m], rates[m], axes) for m in keep]
+                               for i in range(len(nails))]).reshape(len(nails), len(keep), 7)
+    return StartPoses(np.asarray(rows, np.float64), poses[:, keep], keep, yaw_sign, velocities)
 
 
-def motion_start_poses(model: mujoco.MjModel, env_cfg, clips, time_scale: float = 1.0) -> StartPoses:
+def motion_start_poses(model: mujoco.MjModel, env_cfg, clips, time_scale: float, rows: np.ndarray, nails: np.ndarray,
+                       frame: np.ndarray | None = None, home: np.ndarray = gen3.HOME_QPOS) -> StartPoses:
     """The arm's poses for the frames of ``clips`` (loaded :class:`hmamp.motion.clip.Clip`; head
-    >= ``MIN_HEAD_HEIGHT`` above the strike point, at the control rate), for nails across
-    ``env_cfg``'s nail region (:class:`hmamp.sim.env_config.EnvConfig`), with the joint velocities of the
-    clips played ``time_scale`` times slower; the hammer pitched as ``env_cfg.start_pose_pitch``."""
+    >= ``MIN_HEAD_HEIGHT`` above the strike point, at the control rate), for the rows' nails
+    (:func:`reference_start_poses`), with the joint velocities of the clips played ``time_scale``
+    times slower; the hammer pitched as ``env_cfg.start_pose_pitch``."""
     dt = env_cfg.control_dt
     frames, head_velocity, pitch_rate = [], [], []
     for clip in clips:
@@ -133,13 +141,9 @@ def motion_start_poses(model: mujoco.MjModel, env_cfg, clips, time_scale: float 
         pitch_rate.append(np.gradient(np.unwrap(tool_pitch(f[:, TOOL_AXIS])), dt) / time_scale)
     frames, head_velocity, pitch_rate = (np.concatenate(x) for x in (frames, head_velocity, pitch_rate))
     keep = np.flatnonzero(frames[:, HEAD_POSITION.stop - 1] >= MIN_HEAD_HEIGHT)[::FRAME_STRIDE]
-    x_lo, x_hi = env_cfg.nail_x
-    y_far = max(abs(env_cfg.nail_y[0]), abs(env_cfg.nail_y[1]))
-    y_near = 0.0 if env_cfg.nail_y[0] <= 0.0 <= env_cfg.nail_y[1] else min(abs(env_cfg.nail_y[0]), abs(env_cfg.nail_y[1]))
-    radii = np.linspace(np.hypot(x_lo, y_near), np.hypot(x_hi, y_far), NUM_RADII)
     if env_cfg.start_pose_pitch == "level":  # the hammer face down, not turning: the head's path only
         pitch, pitch_rate = np.zeros(len(frames)), np.zeros(len(frames))
     else:
         pitch = tool_pitch(frames[:, TOOL_AXIS])
-    return reference_start_poses(model, frames[keep, HEAD_POSITION], pitch[keep], radii, NAIL_HEAD_Z,
-                                 head_velocity[keep], pitch_rate[keep])
+    return reference_start_poses(model, frames[keep, HEAD_POSITION], pitch[keep], rows, nails,
+                                 head_velocity[keep], pitch_rate[keep], frame, home)
