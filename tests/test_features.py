@@ -103,6 +103,33 @@ def test_translation_changes_nothing():
     np.testing.assert_allclose(amp_features(kp + shift)[:, 14:] - amp_features(kp)[:, 14:], np.tile(shift, (8, 1)), atol=1e-6)
 
 
+def test_an_up_axis_is_the_table_frame_bit_for_bit():
+    rng = np.random.default_rng(3)
+    kp, target = random_pose(rng, (40,)), rng.normal(size=(40, 3))
+    up = np.array([0.0, 0.0, 1.0])
+    assert np.array_equal(amp_features(kp, target, up), amp_features(kp, target))
+    assert np.array_equal(strike_plane_rotation(kp[:, 0], target, up), strike_plane_rotation(kp[:, 0], target))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_table_swing_turned_onto_a_wall_has_the_same_features(seed):
+    """The strike frame is the nail's: a swing at a table nail turned so that the nail points
+    along -x (a wall in front) and translated is, to the discriminator, the same swing."""
+    rng = np.random.default_rng(seed)
+    kp = random_pose(rng, (25,))
+    target = np.array([0.6, 0.1, -0.1])
+    table = amp_features(kp, target)
+    to_table = strike_plane_rotation(kp[:, 0], target)  # (25, 3, 3) world -> strike frame
+    wall_axis = np.array([-1.0, 0.0, 0.0])
+    wall_target = np.array([0.8, -0.05, 0.3])
+    to_wall = strike_plane_rotation(np.zeros(3), wall_target, wall_axis)  # the same for every pivot
+    turned = np.einsum("ji,njk,nlk->nli", to_wall, to_table, kp - target) + wall_target
+    np.testing.assert_allclose(amp_features(turned, wall_target, wall_axis), table, atol=1e-5)
+    np.testing.assert_allclose(to_wall @ wall_axis, [0.0, 0.0, 1.0], atol=1e-12)  # the axis is the frame's z
+    np.testing.assert_allclose(to_wall @ [0.0, 0.0, -1.0], [1.0, 0.0, 0.0], atol=1e-12)  # forward is down the wall
+    assert np.linalg.det(to_wall) == pytest.approx(1.0)
+
+
 def test_target_puts_strike_plane_on_plus_x():
     # A planar arm striking toward +y, seen from a target on +y, equals the same arm striking toward +x.
     kp_x = pose([0, 0, 0.4], [0, 0, 0.6], [0.15, 0, 0.45], [0.18, 0, 0.4], [0.2, 0, 0.38], [0.27, 0, 0.36], [0.26, 0, 0.33])

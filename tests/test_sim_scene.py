@@ -22,7 +22,10 @@ def test_model_compiles_with_named_parts():
 
 
 def test_shipped_xml_is_the_generated_one():
+    from hmamp.tasks.wall_nail import scene as wall
+
     assert ASSET.read_text() == scene_xml()
+    assert wall.ASSET.read_text() == wall.scene_xml()
 
 
 def test_home_pose_is_collision_free_and_face_down_above_nail():

@@ -2,11 +2,12 @@
 
 Per environment, at reset, the planner lays a Cartesian path for the hammer head (site
 ``head``, the striking face): a minimum-jerk straight segment from its start to a via point
-straight above the nail head (a vertical final approach keeps the face off the nail's edge), a
-short pause, then a minimum-jerk down-stroke aimed ``overshoot`` below the nail head so that the
-face is still moving when it meets the nail.  Differential inverse kinematics (damped least
-squares on ``mj_jacSite``, position and the full orientation: face down, hammer turned into the
-strike plane; nullspace pulled toward the home pose) turns the path into joint angles on a
+straight out from the nail head along the nail's axis (above it, for a table nail: an approach
+along the axis keeps the face off the nail's edge), a short pause, then a minimum-jerk stroke
+aimed ``overshoot`` past the nail head so that the face is still moving when it meets the nail.
+Differential inverse kinematics (damped least squares on ``mj_jacSite``, position and the full
+orientation: the face as at the env's home pose, for a table nail turned into the strike plane;
+nullspace pulled toward the home pose) turns the path into joint angles on a
 private ``MjData``.  Each segment is timed as fast as the arm's joint speed limits allow (on the
 ``unlimited`` arm only its own minimum durations time it), and
 the known delays of the environment's joint controller are planned out (:func:`joint_targets`).
@@ -27,8 +28,8 @@ from hmamp.sim.ik import joint_ranges, solve_pose
 
 @dataclass
 class DPPCPConfig:
-    via_height: float = 0.10  # m above the nail head
-    overshoot: float = 0.05  # m below the nail head: where the down-stroke aims
+    via_height: float = 0.10  # m out from the nail head along its axis (above it, on a table)
+    overshoot: float = 0.05  # m past the nail head: where the stroke aims
     approach_speed: float = 0.35  # m/s mean head speed from the start to the via point, at most
     approach_time: float = 0.5  # s, at least
     pause: float = 0.1  # s at the via point, for the PD to catch up
@@ -88,7 +89,7 @@ def arm_dofs(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
 
 
 class DifferentialIK:
-    """Damped-least-squares IK of the head site's position with its face held pointing down."""
+    """Damped-least-squares IK of the head site's position with its face held as at home."""
 
     def __init__(self, model: mujoco.MjModel, home_qpos: np.ndarray, cfg: DPPCPConfig) -> None:
         self.model = model
@@ -104,7 +105,7 @@ class DifferentialIK:
         else:
             self.lo, self.hi = np.full(7, -np.inf), np.full(7, np.inf)
         self.set_q(self.home)
-        self.home_rot = self.data.site_xmat[self.site].reshape(3, 3).copy()  # face down at home
+        self.home_rot = self.data.site_xmat[self.site].reshape(3, 3).copy()  # as the face is at home
 
     def set_q(self, q: np.ndarray) -> None:
         self.data.qpos[self.qadr] = q
@@ -137,17 +138,21 @@ class DifferentialIK:
         return out
 
     def face_normal(self) -> np.ndarray:
-        """The striking face's outward normal in the world (straight down at home)."""
-        return self.data.site_xmat[self.site].reshape(3, 3) @ (self.home_rot.T @ np.array([0.0, 0.0, -1.0]))
+        """The striking face's outward normal in the world (the hammer frame's -z)."""
+        return -self.data.site_xmat[self.site].reshape(3, 3)[:, 2]
 
 
-def plan(ik: DifferentialIK, target: np.ndarray, cfg: DPPCPConfig, speed_limit: np.ndarray) -> list[Segment]:
-    """The two segments start -> via -> strike for a nail head at ``target`` (m), timed within the limits."""
+def plan(ik: DifferentialIK, target: np.ndarray, cfg: DPPCPConfig, speed_limit: np.ndarray,
+         axis=(0.0, 0.0, 1.0)) -> list[Segment]:
+    """The two segments start -> via -> strike for a nail head at ``target`` (m) whose outward
+    axis is ``axis`` (unit), timed within the limits."""
     ik.set_q(ik.home)
     start = ik.head()  # every episode starts at the home pose
-    via = np.asarray(target, dtype=np.float64) + [0.0, 0.0, cfg.via_height]
-    end = np.asarray(target, dtype=np.float64) - [0.0, 0.0, cfg.overshoot]
-    yaw = float(np.arctan2(target[1], target[0]))  # the strike plane through the base axis
+    axis = np.asarray(axis, dtype=np.float64)
+    via = np.asarray(target, dtype=np.float64) + cfg.via_height * axis
+    end = np.asarray(target, dtype=np.float64) - cfg.overshoot * axis
+    # a table nail's strike plane turns through the base axis toward it; a wall's stays put
+    yaw = float(np.arctan2(target[1], target[0])) if axis[2] > 0.99 else 0.0
     q_app = ik.segment(ik.home, start, via, 0.0, yaw)
     q_hit = ik.segment(q_app[-1], via, end, yaw, yaw)
     lim = cfg.speed_margin * np.asarray(speed_limit, dtype=np.float64)
@@ -223,7 +228,7 @@ class DPPCPController:
         targets = env.targets()
         speed, accel = (gen3.VELOCITY_LIMIT, gen3.ACCELERATION_LIMIT) if env.limited else (np.full(7, np.inf),) * 2
         for i in ids:
-            segments = plan(self._ik, targets[i], self.cfg, speed)
+            segments = plan(self._ik, targets[i], self.cfg, speed, env.target_axis)
             self.q_plan[i] = joint_targets(segments, self.cfg.pause, env.cfg.control_dt, steps, self._lag, accel)
             self.strike_start[i] = segments[0].duration + self.cfg.pause
             self.step_count[i] = 0

@@ -30,6 +30,8 @@ class Task:
 TASKS = {
     "hammer": Task("hammer", "hmamp/Hammer-v0", "hmamp.tasks.hammer.gym_env:HammerGymEnv",
                    "hmamp.tasks.hammer.env:HammerEnv", "hmamp.tasks.hammer.rewards"),
+    "wall-nail": Task("wall-nail", "hmamp/WallNail-v0", "hmamp.tasks.wall_nail.gym_env:WallNailGymEnv",
+                      "hmamp.tasks.wall_nail.env:WallNailEnv", "hmamp.tasks.hammer.rewards"),
 }
 
 

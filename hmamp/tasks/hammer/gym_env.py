@@ -27,10 +27,11 @@ class HammerGymEnv(gym.Env):
     """One hammering environment. ``render_mode="rgb_array"`` renders the side camera."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    ENV = HammerEnv  # the batched env it wraps (a task's subclass here gives that task's id)
 
     def __init__(self, cfg: EnvConfig | None = None, render_mode: str | None = None, **overrides: Any) -> None:
         cfg = dataclasses.replace(cfg or EnvConfig(), num_envs=1, threads=1, **overrides)
-        self.env = HammerEnv(cfg)
+        self.env = self.ENV(cfg)
         self.observation_space, self.action_space = _spaces(self.env)
         self.render_mode = render_mode
         self._renderer = None
@@ -68,8 +69,10 @@ class HammerVectorEnv(gym.vector.VectorEnv):
 
     metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}
 
+    ENV = HammerEnv
+
     def __init__(self, cfg: EnvConfig | None = None, seed: int = 0) -> None:
-        self.env = HammerEnv(cfg or EnvConfig(), seed=seed)
+        self.env = self.ENV(cfg or EnvConfig(), seed=seed)
         self.num_envs = self.env.num_envs
         self.single_observation_space, self.single_action_space = _spaces(self.env)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)

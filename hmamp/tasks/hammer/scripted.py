@@ -9,6 +9,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from hmamp.motion.features import strike_plane_rotation
 from hmamp.sim import gen3
 from hmamp.sim.ik import joint_ranges, solve_pose
 
@@ -37,27 +38,30 @@ def solve_ik(model: mujoco.MjModel, head_target: np.ndarray, q0: np.ndarray | No
 
 
 def strike_plan(model: mujoco.MjModel, target: np.ndarray, lift: float = 0.30, through: float = 0.03,
-                speed: float = 0.6, control_dt: float = 0.02, wait_steps: int = 15, hold_steps: int = 20) -> np.ndarray:
-    """Joint targets (T, 7), one per control step, along straight head lines: from the home pose
-    to ``lift`` m above ``target`` (the nail head, or any point), a wait, then straight down at
-    ``speed`` m/s to ``through`` m below it, and a hold there. Each waypoint is an IK solution
-    warm-started from the previous one, so the joints stay synchronised along the line."""
+                speed: float = 0.6, control_dt: float = 0.02, wait_steps: int = 15, hold_steps: int = 20,
+                axis=(0.0, 0.0, 1.0), frame: np.ndarray | None = None, home: np.ndarray = gen3.HOME_QPOS) -> np.ndarray:
+    """Joint targets (T, 7), one per control step, along straight head lines: from the ``home``
+    pose to ``lift`` m above ``target`` (the nail head, or any point) along the nail's outward
+    ``axis``, a wait, then straight in at ``speed`` m/s to ``through`` m past it, and a hold
+    there; the hammer held as :func:`solve_ik` holds it in ``frame``. Each waypoint is an IK
+    solution warm-started from the previous one, so the joints stay synchronised along the line."""
     data = mujoco.MjData(model)
-    data.qpos[:7] = gen3.HOME_QPOS
+    data.qpos[:7] = home
     mujoco.mj_kinematics(model, data)
     start = data.site("head").xpos.copy()
-    above = target + np.array([0.0, 0.0, lift])
-    bottom = target - np.array([0.0, 0.0, through])
+    axis = np.asarray(axis, np.float64)
+    above = target + lift * axis
+    bottom = target - through * axis
     step = speed * control_dt
     points = []
     for a, b in ((start, above), (above, bottom)):
         n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
         points.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
-    q = gen3.HOME_QPOS.copy()
+    q = np.array(home, np.float64)
     plan = []
     for k, seg in enumerate(points):
         for p in seg:
-            q = solve_ik(model, p, q0=q, iters=50)
+            q = solve_ik(model, p, q0=q, iters=50, frame=frame)
             plan.append(q)
         plan.extend([q] * (wait_steps if k == 0 else hold_steps))
     return np.array(plan)
@@ -75,9 +79,13 @@ def stack_plans(plans: list[np.ndarray]) -> np.ndarray:
 
 
 def scripted_strike_actions(env, lift: float = 0.30, speed: float = 0.3, aim_offset: np.ndarray | None = None) -> np.ndarray:
-    """Actions (T, N, 7) that strike every env's current nail (``aim_offset`` (N, 3) shifts the aim)."""
+    """Actions (T, N, 7) that strike every env's current nail (``aim_offset`` (N, 3) shifts the aim)
+    along its outward axis (``env.target_axis``), the hammer held in the nail's strike frame."""
     targets = env.targets().astype(np.float64)
     if aim_offset is not None:
         targets = targets + aim_offset
-    plans = [strike_plan(env.model, t, lift=lift, speed=speed, control_dt=env.cfg.control_dt) for t in targets]
+    vertical = np.allclose(env.target_axis, [0.0, 0.0, 1.0])  # the table's frame follows each head target
+    plans = [strike_plan(env.model, t, lift=lift, speed=speed, control_dt=env.cfg.control_dt, axis=env.target_axis,
+                         frame=None if vertical else strike_plane_rotation(np.zeros(3), t, env.target_axis).T,
+                         home=env.HOME_QPOS) for t in targets]
     return plan_to_actions(stack_plans(plans), env.default_qpos, env.cfg.action_scale)
