@@ -41,6 +41,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from hmamp.fileio import write_text
 from hmamp.sim import gen3
 
 TIMESTEP = 0.002  # s
@@ -259,3 +260,27 @@ def scene_xml(task: TaskObjects = ARM_ONLY, hammer_quat: np.ndarray | None = Non
 def load_model(path: str | Path) -> mujoco.MjModel:
     """Compile a scene file (a task's, :func:`hmamp.tasks.hammer.scene.load_model`)."""
     return mujoco.MjModel.from_xml_path(str(path))
+
+
+@dataclass(frozen=True)
+class SceneFile:
+    """A task's compiled scene: the MJCF its objects make (:meth:`xml`), the shipped file
+    (``asset``) that the package loads, and the command that rewrites it (:meth:`main`)."""
+
+    objects: object  # () -> TaskObjects
+    asset: Path
+
+    def xml(self) -> str:
+        return scene_xml(self.objects())
+
+    def write(self, path: Path | None = None) -> Path:
+        write_text(path or self.asset, self.xml())
+        return path or self.asset
+
+    def load(self, path: Path | None = None) -> mujoco.MjModel:
+        """Compile the shipped scene (or an MJCF file with the same names)."""
+        return load_model(path or self.asset)
+
+    def main(self, argv: list[str]) -> None:
+        """``python -m <the task's scene module> [PATH]``: write the scene (default: the shipped file)."""
+        print(self.write(Path(argv[0]) if argv else None))

@@ -22,9 +22,6 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import mujoco
-
-from hmamp.fileio import write_text
 from hmamp.sim import scene
 from hmamp.sim.scene import TABLE_Z, TaskObjects
 
@@ -40,27 +37,37 @@ NAIL_DAMPING = 150.0  # N*s/m
 NAIL_HEAD_Z = TABLE_Z + 2 * BLOCK_HALF[2] + NAIL_PROTRUSION  # nail head height at depth 0, m
 
 
+# the nail's sensors, by the names the hammer env reads: its head, its depth, the head on it
+NAIL_SENSORS = ('    <framepos name="nail_head" objtype="site" objname="nail_head"/>',
+                '    <jointpos name="nail_depth" joint="nail_depth"/>',
+                '    <contact name="head_nail" geom1="hammer_head" geom2="nail" data="found force" reduce="netforce"/>')
+
+
+def nail_body(pos: str, into: str, shaft: str) -> str:
+    """The nail as an MJCF body at ``pos`` in its parent: a slide joint along ``into`` (positive =
+    driven in), its cylinder's attributes ``shaft`` (where it lies, from the head at the origin)."""
+    return f"""      <body name="nail" pos="{pos}">
+        <joint name="nail_depth" type="slide" axis="{into}" range="0 {NAIL_DEPTH_MAX}" armature="1.0" damping="{NAIL_DAMPING}"
+               frictionloss="{NAIL_FRICTIONLOSS}" solreffriction="0.01 1" solimpfriction="0.9999 0.9999 0.001"
+               solreflimit="0.004 1" solimplimit="0.99 0.999 0.001"/>
+        <geom name="nail" type="cylinder" size="{NAIL_RADIUS} {NAIL_LENGTH / 2}" {shaft} mass="0.02"
+              contype="4" conaffinity="1" solref="0.004 1" solimp="0.95 0.99 0.001" rgba="0.8 0.8 0.85 1"/>
+        <site name="nail_head" pos="0 0 0" size="0.004"/>
+      </body>"""
+
+
 def nail_objects() -> TaskObjects:
     """The block, the nail and their sensors as MJCF fragments."""
     bx, by, bz = BLOCK_HALF
     nail_z0 = 2 * bz + NAIL_PROTRUSION  # nail top above the table at depth 0
     bodies = f"""    <body name="nail_block" mocap="true" pos="0.6 0 {TABLE_Z}">
       <geom name="block" class="env" type="box" size="{bx} {by} {bz}" pos="0 0 {bz}" material="wood"/>
-      <body name="nail" pos="0 0 {nail_z0}">
-        <joint name="nail_depth" type="slide" axis="0 0 -1" range="0 {NAIL_DEPTH_MAX}" armature="1.0" damping="{NAIL_DAMPING}"
-               frictionloss="{NAIL_FRICTIONLOSS}" solreffriction="0.01 1" solimpfriction="0.9999 0.9999 0.001"
-               solreflimit="0.004 1" solimplimit="0.99 0.999 0.001"/>
-        <geom name="nail" type="cylinder" size="{NAIL_RADIUS} {NAIL_LENGTH / 2}" pos="0 0 {-NAIL_LENGTH / 2}" mass="0.02"
-              contype="4" conaffinity="1" solref="0.004 1" solimp="0.95 0.99 0.001" rgba="0.8 0.8 0.85 1"/>
-        <site name="nail_head" pos="0 0 0" size="0.004"/>
-      </body>
+{nail_body(f"0 0 {nail_z0}", "0 0 -1", f'pos="0 0 {-NAIL_LENGTH / 2}"')}
     </body>"""
     return TaskObjects(
         model_name="hmamp_hammer",
         bodies=bodies,
-        sensors=('    <framepos name="nail_head" objtype="site" objname="nail_head"/>',
-                 '    <jointpos name="nail_depth" joint="nail_depth"/>',
-                 '    <contact name="head_nail" geom1="hammer_head" geom2="nail" data="found force" reduce="netforce"/>'),
+        sensors=NAIL_SENSORS,
         contact_sensors=('    <contact name="block_contact" subtree1="shoulder_link" body2="nail_block" data="found"/>',),
         qpos="0",
         mocap=f'mpos="0.6 0 {TABLE_Z}" mquat="1 0 0 0"',
@@ -72,20 +79,8 @@ def block_position(nail_head) -> list[float]:
     return [float(nail_head[0]), float(nail_head[1]), float(nail_head[2]) - (NAIL_HEAD_Z - TABLE_Z)]
 
 
-def scene_xml() -> str:
-    """The hammer task's whole scene as MJCF."""
-    return scene.scene_xml(nail_objects())
-
-
-def write_asset(path: Path = ASSET) -> Path:
-    write_text(path, scene_xml())
-    return path
-
-
-def load_model(path: Path | None = None) -> mujoco.MjModel:
-    """Compile the shipped scene (or an MJCF file with the same names)."""
-    return scene.load_model(path or ASSET)
-
+SCENE = scene.SceneFile(nail_objects, ASSET)
+scene_xml, write_asset, load_model = SCENE.xml, SCENE.write, SCENE.load
 
 if __name__ == "__main__":
-    print(write_asset(Path(sys.argv[1]) if len(sys.argv) > 1 else ASSET))
+    SCENE.main(sys.argv[1:])

@@ -19,12 +19,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import mujoco
-
-from hmamp.fileio import write_text
 from hmamp.sim import scene
 from hmamp.sim.scene import TABLE_Z, TaskObjects
-from hmamp.tasks.hammer.scene import NAIL_DAMPING, NAIL_DEPTH_MAX, NAIL_FRICTIONLOSS, NAIL_LENGTH, NAIL_PROTRUSION, NAIL_RADIUS
+from hmamp.tasks.hammer.scene import NAIL_LENGTH, NAIL_PROTRUSION, NAIL_SENSORS, nail_body
 
 ASSET = Path(__file__).resolve().parent / "assets" / "wall_nail_scene.xml"
 
@@ -40,41 +37,20 @@ def wall_objects() -> TaskObjects:
       <geom name="board" class="env" type="box" size="{bx} {by} {bz}" material="wood"/>
     </body>
     <body name="nail_mount" mocap="true" pos="{BOARD_X} 0 0.25">
-      <body name="nail" pos="{-NAIL_PROTRUSION} 0 0">
-        <joint name="nail_depth" type="slide" axis="1 0 0" range="0 {NAIL_DEPTH_MAX}" armature="1.0" damping="{NAIL_DAMPING}"
-               frictionloss="{NAIL_FRICTIONLOSS}" solreffriction="0.01 1" solimpfriction="0.9999 0.9999 0.001"
-               solreflimit="0.004 1" solimplimit="0.99 0.999 0.001"/>
-        <geom name="nail" type="cylinder" size="{NAIL_RADIUS} {NAIL_LENGTH / 2}" pos="{NAIL_LENGTH / 2} 0 0" zaxis="1 0 0" mass="0.02"
-              contype="4" conaffinity="1" solref="0.004 1" solimp="0.95 0.99 0.001" rgba="0.8 0.8 0.85 1"/>
-        <site name="nail_head" pos="0 0 0" size="0.004"/>
-      </body>
+{nail_body(f"{-NAIL_PROTRUSION} 0 0", "1 0 0", f'pos="{NAIL_LENGTH / 2} 0 0" zaxis="1 0 0"')}
     </body>"""
     return TaskObjects(
         model_name="hmamp_wall_nail",
         bodies=bodies,
-        sensors=('    <framepos name="nail_head" objtype="site" objname="nail_head"/>',
-                 '    <jointpos name="nail_depth" joint="nail_depth"/>',
-                 '    <contact name="head_nail" geom1="hammer_head" geom2="nail" data="found force" reduce="netforce"/>'),
+        sensors=NAIL_SENSORS,
         contact_sensors=('    <contact name="board_contact" subtree1="shoulder_link" body2="board" data="found"/>',),
         qpos="0",
         mocap=f'mpos="{BOARD_X} 0 0.25" mquat="1 0 0 0"',
     )
 
 
-def scene_xml() -> str:
-    """The wall-nail task's whole scene as MJCF."""
-    return scene.scene_xml(wall_objects())
-
-
-def write_asset(path: Path = ASSET) -> Path:
-    write_text(path, scene_xml())
-    return path
-
-
-def load_model(path: Path | None = None) -> mujoco.MjModel:
-    """Compile the shipped scene (or an MJCF file with the same names)."""
-    return scene.load_model(path or ASSET)
-
+SCENE = scene.SceneFile(wall_objects, ASSET)
+scene_xml, write_asset, load_model = SCENE.xml, SCENE.write, SCENE.load
 
 if __name__ == "__main__":
-    print(write_asset(Path(sys.argv[1]) if len(sys.argv) > 1 else ASSET))
+    SCENE.main(sys.argv[1:])
