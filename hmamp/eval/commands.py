@@ -6,7 +6,6 @@ import argparse
 from pathlib import Path
 
 from hmamp.cli_args import check_output_file, finite_float, positive_int
-from hmamp.errors import UserError
 from hmamp.eval.methods import METHODS
 from hmamp.motion.clip import ARM_START_HEIGHT
 from hmamp.sim.env_config import ARMS
