@@ -47,7 +47,6 @@ class HammerEnv(ArmEnv):
         self.blows = Blows(n, self.velocity_limit, self.cfg.knock_force, self.cfg.clear_height, self.backend.timestep,
                            self.target_axis)
         self._return = np.zeros(n)
-        self._placement = np.zeros((n, 2))
         self.start_poses = None  # a hmamp.tasks.hammer.start_poses.StartPoses, see set_start_poses
         self.reset()
 
@@ -86,7 +85,6 @@ class HammerEnv(ArmEnv):
             return
         if placement is None:
             placement = self._draw_placements(k)
-        self._placement[ids] = placement
         self._place(ids, placement)
         self._randomize_dynamics(ids)
         pose, qd = np.tile(self._home, (k, 1)), np.zeros((k, 7))
