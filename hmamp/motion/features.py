@@ -79,7 +79,9 @@ def strike_plane_rotation(pivot: np.ndarray, target: np.ndarray | None, axis: np
     Its x is forward: down the struck surface, or, where the surface is within 30 degrees of
     horizontal (down is nearly the axis itself), away from the pivot. So for a table nail
     ``R @ (target - pivot)`` lies on +x (its y is 0, x >= 0), a yaw about z only; for a wall nail
-    the wind-up rises (-x) and draws back from the wall (+z), as a person's does on a table.
+    the wind-up rises (-x) and draws back from the wall (+z), and the hammer meets the nail with
+    its head below the hand, as when driving a nail low on a wall. (Forward up the wall, the
+    head above the hand, would pin the Gen3's joint 6 at its limit: docs/EXPERIMENTS.md.)
     ``target=None``, or a table target straight above/below the pivot, gives the identity.
     """
     pivot = np.asarray(pivot, dtype=np.float64)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 from hmamp.errors import UserError
+from hmamp.tasks import TASKS
 
 
 def _positive(kind):
@@ -25,14 +26,13 @@ def cmd_render(args: argparse.Namespace) -> int:
 
     from hmamp.progress import bar
     from hmamp.sim.env_config import EnvConfig
-    from hmamp.tasks.hammer.env import HammerEnv
     from hmamp.sim.render import render_episode
-    from hmamp.tasks.hammer.scene import block_position
+    from hmamp.tasks import make_env
     from hmamp.tasks.hammer.scripted import scripted_strike_actions
 
     if not str(args.out).endswith(".mp4"):
         raise UserError("output must be an .mp4 file", f"--out {args.out}")
-    env = HammerEnv(EnvConfig(num_envs=1, threads=1, randomize=False, obs_noise=False), seed=args.seed)
+    env = make_env(EnvConfig(task=args.task, num_envs=1, threads=1, randomize=False, obs_noise=False), seed=args.seed)
     env.reset(seed=args.seed)
     rng = np.random.default_rng(args.seed)
     if args.policy == "scripted":
@@ -41,7 +41,6 @@ def cmd_render(args: argparse.Namespace) -> int:
         actions = rng.uniform(-1, 1, (args.steps, 7)).astype(np.float32)
     actions = actions[: args.steps]
     qpos = [env.backend.qpos[0].copy()]
-    nail = env.targets()[0].copy()
     with bar(len(actions), "simulate", unit="step") as pb:
         for a in actions:
             _, _, term, trunc, info = env.step(a[None])
@@ -50,7 +49,7 @@ def cmd_render(args: argparse.Namespace) -> int:
             if term[0] or trunc[0]:
                 print(f"episode ended at step {len(qpos) - 1}: success={bool(info['success'][0])} failure={bool(info['failure'][0])}")
                 break
-    path = render_episode(env, np.array(qpos), args.out, mocap_pos=block_position(nail))
+    path = render_episode(env, np.array(qpos), args.out)  # the task's objects where this episode put them
     print(f"wrote {path} ({len(qpos)} frames)")
     return 0
 
@@ -74,6 +73,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=_positive(int), default=152, help="at most this many control steps (default 152)")
     p.add_argument("--policy", choices=("scripted", "random"), default="scripted")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--task", choices=tuple(TASKS), default="hammer", help="the task (default hammer)")
     p.set_defaults(func=cmd_render)
 
     bench = sub.add_parser("bench", help="benchmarks")

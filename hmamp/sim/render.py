@@ -50,8 +50,8 @@ def render_episode(env_or_model, qpos_sequence: np.ndarray, path: str | Path, fp
     """Write an MP4 of joint configurations ``qpos_sequence`` (T, 7 or nq) of the scene.
 
     ``env_or_model`` is an ArmEnv (its env 0's model) or an MjModel; ``mocap_pos`` (3,) m places
-    the task's first mocap body (the hammer task's block: :func:`hmamp.tasks.hammer.scene.block_position`;
-    default: where the model has it)."""
+    the task's first mocap body (default: where the model has it; an env's model holds where its
+    episode put the task's objects)."""
     model = env_or_model.backend.models[0] if hasattr(env_or_model, "backend") else env_or_model
     qpos_sequence = np.asarray(qpos_sequence, np.float64)
     if qpos_sequence.ndim != 2 or qpos_sequence.shape[1] not in (7, model.nq):

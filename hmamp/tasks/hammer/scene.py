@@ -74,11 +74,6 @@ def nail_objects() -> TaskObjects:
     )
 
 
-def block_position(nail_head) -> list[float]:
-    """Where the block's mocap body goes (m) for the nail head at ``nail_head`` (3,) m, depth 0."""
-    return [float(nail_head[0]), float(nail_head[1]), float(nail_head[2]) - (NAIL_HEAD_Z - TABLE_Z)]
-
-
 SCENE = scene.SceneFile(nail_objects, ASSET)
 scene_xml, write_asset, load_model = SCENE.xml, SCENE.write, SCENE.load
 
