@@ -99,5 +99,8 @@ def test_train_and_evaluate_by_task(tmp_path, capsys):
     assert (tmp_path / "t.csv").read_text().startswith("trial,nail_y,nail_z,")
     assert main(["evaluate", "--method", "hmamp", "--run", str(out), "--trials", "2", "--task", "hammer"]) == 2
     assert "trained with task wall-nail, not hammer" in capsys.readouterr().err
+    assert main(["export", str(out), "--out", str(tmp_path / "w.onnx")]) == 2
+    assert "the deploy loop strikes the table nail" in capsys.readouterr().err
+    assert not (tmp_path / "w.onnx").exists()
     assert main(["train", "--task", "shelf"]) == 2
     assert "invalid choice: 'shelf'" in capsys.readouterr().err

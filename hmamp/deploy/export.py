@@ -107,6 +107,9 @@ def export(run_dir: str | Path, out: str | Path, n_random: int = 5000, n_recorde
     if not speed_limited(trained_env):
         raise UserError(f"the policy was trained on the {trained_env.arm} arm, beyond the Gen3's limits; nothing written",
                         str(run_dir))
+    if trained_env.task != "hammer":  # the sidecar, the safety layer and the sim robot know the table nail only
+        raise UserError(f"the deploy loop strikes the table nail; this policy was trained at {trained_env.task}; "
+                        "nothing written", str(run_dir))
     model = onnx_bytes(trained)
     obs = np.concatenate([random_observations(trained, n_random, seed), recorded_observations(trained, n_recorded, seed)])
     diff, ratio = parity(model, trained, obs)
