@@ -11,14 +11,15 @@ from rsl_rl.modules import MLP
 
 from hmamp.errors import UserError
 from hmamp.learn.amp import AMP, Discriminator, PolicyReplayBuffer, disc_loss, style_reward
+from hmamp.learn.config import AMPConfig
 from hmamp.learn.checkpoint import check_layout, load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from hmamp.learn.policy import export_policy, load_policy
 
 DIM = 12
 
 
-def toy_reference(n: int) -> torch.Tensor:
-    """Reference 'windows' (n, 3, 4): a cluster around +1."""
+def toy_reference(n: int, pad: torch.Tensor | None = None) -> torch.Tensor:
+    """Reference 'windows' (n, 3, 4): a cluster around +1 (no episode starts to pad)."""
     return (1.0 + 0.1 * torch.randn(n, 3, 4))
 
 
@@ -34,8 +35,8 @@ def test_style_reward_bounds_and_value_at_one():
 
 def test_disc_loss_decreases_on_separable_data():
     torch.manual_seed(0)
-    amp = AMP(3, 4, toy_reference, hidden_dims=(64, 32), learning_rate=1e-3, num_updates=1, batch_size=128,
-              replay_size=1000, grad_penalty=1.0)
+    amp = AMP(3, 4, toy_reference, AMPConfig(hidden_dims=(64, 32), learning_rate=1e-3, num_updates=1, batch_size=128,
+                                             replay_size=1000, grad_penalty=1.0))
     amp.record(-1.0 + 0.1 * torch.randn(1000, 3, 4))  # policy cluster around -1
     first = amp.update()
     for _ in range(60):
@@ -76,7 +77,7 @@ def test_gradient_penalty_matches_finite_differences():
 
 def test_normaliser_shared_by_reference_and_policy():
     torch.manual_seed(2)
-    amp = AMP(3, 4, toy_reference, hidden_dims=(16, 8), num_updates=1, batch_size=256, replay_size=500)
+    amp = AMP(3, 4, toy_reference, AMPConfig(hidden_dims=(16, 8), num_updates=1, batch_size=256, replay_size=500))
     mean_ref_only = amp.disc.normalizer.mean.mean().item()
     assert mean_ref_only == pytest.approx(1.0, abs=0.05)
     amp.record(-1.0 + 0.1 * torch.randn(500, 3, 4))
@@ -100,11 +101,11 @@ def test_replay_buffer_keeps_most_recent():
 
 def test_amp_state_round_trip(tmp_path):
     torch.manual_seed(3)
-    a = AMP(3, 4, toy_reference, hidden_dims=(16, 8), num_updates=2, batch_size=32, replay_size=100)
+    a = AMP(3, 4, toy_reference, AMPConfig(hidden_dims=(16, 8), num_updates=2, batch_size=32, replay_size=100))
     a.record(torch.randn(50, 3, 4))
     a.update()
     save_checkpoint(tmp_path / "c.pt", {"amp": a.state_dict(), "obs_layout": [["q", 7]]})
-    b = AMP(3, 4, toy_reference, hidden_dims=(16, 8))
+    b = AMP(3, 4, toy_reference, AMPConfig(hidden_dims=(16, 8)))
     b.load_state_dict(load_checkpoint(tmp_path / "c.pt")["amp"])
     x = torch.randn(10, 3, 4)
     assert torch.equal(a.style_reward(x)[1], b.style_reward(x)[1])
@@ -170,11 +171,12 @@ def test_pad_reference_pads_the_reference_batch_as_the_policy_batch():
         seen.append(pad)
         return toy_reference(n)
 
-    amp = AMP(3, 4, reference, hidden_dims=(16, 8), num_updates=1, batch_size=64, replay_size=100, pad_reference=True)
+    amp = AMP(3, 4, reference, AMPConfig(hidden_dims=(16, 8), num_updates=1, batch_size=64, replay_size=100))  # pads by default
     amp.record(torch.randn(100, 3, 4), torch.full((100,), 2))
     amp.update()
     assert seen[-1] is not None and torch.equal(seen[-1], torch.full((64,), 2))
-    plain = AMP(3, 4, toy_reference, hidden_dims=(16, 8), num_updates=1, batch_size=64, replay_size=100)
+    plain = AMP(3, 4, lambda n: toy_reference(n),
+                AMPConfig(hidden_dims=(16, 8), num_updates=1, batch_size=64, replay_size=100, pad_reference=False))
     plain.record(torch.randn(100, 3, 4))
     plain.update()  # a one-argument reference sampler still works without pad_reference
 
@@ -182,8 +184,8 @@ def test_pad_reference_pads_the_reference_batch_as_the_policy_batch():
 def test_max_margin_holds_the_discriminator_short_of_saturation():
     def train(max_margin: float) -> list[dict]:
         torch.manual_seed(0)
-        amp = AMP(3, 4, toy_reference, hidden_dims=(64, 32), learning_rate=1e-3, num_updates=1, batch_size=128,
-                  replay_size=1000, grad_penalty=1.0, max_margin=max_margin)
+        amp = AMP(3, 4, toy_reference, AMPConfig(hidden_dims=(64, 32), learning_rate=1e-3, num_updates=1, batch_size=128,
+                                                 replay_size=1000, grad_penalty=1.0, max_margin=max_margin))
         amp.record(-1.0 + 0.1 * torch.randn(1000, 3, 4))
         return [amp.update() for _ in range(80)]
 

@@ -26,6 +26,7 @@ from hmamp import config as config_io
 from hmamp.errors import UserError
 from hmamp.learn import distributed
 from hmamp.learn.amp import AMP
+from hmamp.learn.config import AMPConfig
 from hmamp.learn.checkpoint import load_checkpoint
 from hmamp.learn.cloning import BCAnchor
 from hmamp.learn.ppo import HammerPPO
@@ -87,7 +88,7 @@ def disc_reference(n: int, pad: torch.Tensor | None = None) -> torch.Tensor:
 def disc_step(rows: slice, ranks: distributed.Ranks, start: dict | None) -> tuple[AMP, dict]:
     """A discriminator from the state ``start`` (or fresh) after one step on ``rows`` of the fixed batch."""
     torch.manual_seed(4)
-    amp = AMP(WINDOW, FEATURES, disc_reference, hidden_dims=(32, 16), grad_penalty=10.0, ranks=ranks)
+    amp = AMP(WINDOW, FEATURES, disc_reference, AMPConfig(hidden_dims=(32, 16), grad_penalty=10.0), ranks=ranks)
     if start is not None:
         amp.disc.load_state_dict(start)
     start = copy.deepcopy(amp.disc.state_dict())

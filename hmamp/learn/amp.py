@@ -21,6 +21,7 @@ import torch.nn as nn
 from rsl_rl.modules import MLP, EmpiricalNormalization
 
 from hmamp.learn import distributed
+from hmamp.learn.config import AMPConfig
 
 
 def style_reward(d: torch.Tensor, gamma_d: float = 0.25) -> torch.Tensor:
@@ -160,62 +161,37 @@ class AMP:
         window_frames: ``H + 1``, frames per window.
         feature_dim: features per frame (``FEATURE_DIM``).
         sample_reference: callable ``n -> (n, H + 1, feature_dim)`` tensor of reference windows
-            (``MotionDataset.sample``); ``(n, pad) ->`` the same, padded, with ``pad_reference``.
-        hidden_dims, activation, normalize: see :class:`Discriminator`.
-        learning_rate: Adam learning rate.
-        weight_decay_trunk, weight_decay_head: L2 weight decay of the trunk / output layer.
-        grad_penalty: ``w_gp``.
-        num_updates: discriminator gradient steps per iteration.
-        batch_size: reference and policy windows per gradient step (each).
-        replay_size: policy windows kept in the replay buffer.
-        gamma_d: the style reward's ``gamma_d``.
-        pad_reference: pad each reference batch's windows as the policy batch's are padded
-            (``sample_reference(n, pad)``): an episode's first ``H`` windows repeat its first
-            frame, and without the same on the reference side that padding alone marks them as
-            the policy's, so the style reward of an episode's first ``H`` steps is low whatever
-            the arm does.
+            (``MotionDataset.sample``); ``(n, pad) ->`` the same, padded, with ``cfg.pad_reference``.
+        cfg: the discriminator's settings (:class:`hmamp.learn.config.AMPConfig`, the one place
+            their defaults live): sizes, rates, ``w_gp``, steps, batch, replay, ``gamma_d``,
+            ``pad_reference`` (each reference batch padded as the policy batch is: an episode's
+            first ``H`` windows repeat its first frame, and without the same on the reference
+            side that padding alone marks them as the policy's), ``max_margin`` (a step whose
+            batch D already tells apart by more than this is skipped, the margin averaged over
+            the ranks).
         ranks: the training processes; the gradients are averaged over them
             (:mod:`hmamp.learn.distributed`), each rank drawing its own batches.
-        max_margin: skip a step whose batch D already tells apart by more than this (mean D on
-            the reference minus on the policy, over the ranks); 0: never skip.
     """
 
-    def __init__(
-        self,
-        window_frames: int,
-        feature_dim: int,
-        sample_reference: Callable[..., torch.Tensor],
-        hidden_dims: tuple[int, ...] | list[int] = (1024, 512),
-        activation: str = "elu",
-        normalize: bool = True,
-        learning_rate: float = 1e-4,
-        weight_decay_trunk: float = 1e-4,
-        weight_decay_head: float = 1e-2,
-        grad_penalty: float = 1.0,
-        num_updates: int = 2,
-        batch_size: int = 512,
-        replay_size: int = 100_000,
-        gamma_d: float = 0.25,
-        device: str = "cpu",
-        pad_reference: bool = False,
-        ranks: distributed.Ranks = distributed.SINGLE,
-        max_margin: float = 0.0,
-    ) -> None:
+    def __init__(self, window_frames: int, feature_dim: int, sample_reference: Callable[..., torch.Tensor],
+                 cfg: AMPConfig | None = None, device: str = "cpu", ranks: distributed.Ranks = distributed.SINGLE) -> None:
+        cfg = cfg or AMPConfig()
         self.input_dim = window_frames * feature_dim
         self.sample_reference = sample_reference
-        self.disc = Discriminator(self.input_dim, hidden_dims, activation, normalize).to(device)
+        self.disc = Discriminator(self.input_dim, cfg.hidden_dims, cfg.activation, cfg.normalize_inputs).to(device)
         # Start the normaliser on reference data so the very first style rewards are meaningful.
         self.disc.update_normalization(sample_reference(4096).reshape(4096, -1).to(device, torch.float32))
-        self.optimizer = torch.optim.Adam(self.disc.param_groups(weight_decay_trunk, weight_decay_head), lr=learning_rate)
-        self.replay = PolicyReplayBuffer(replay_size, self.input_dim, device)
-        self.grad_penalty = grad_penalty
-        self.num_updates = num_updates
-        self.batch_size = batch_size
-        self.gamma_d = gamma_d
+        self.optimizer = torch.optim.Adam(self.disc.param_groups(cfg.weight_decay_trunk, cfg.weight_decay_head),
+                                          lr=cfg.learning_rate)
+        self.replay = PolicyReplayBuffer(cfg.replay_size, self.input_dim, device)
+        self.grad_penalty = cfg.grad_penalty
+        self.num_updates = cfg.num_updates
+        self.batch_size = cfg.batch_size
+        self.gamma_d = cfg.gamma_d
         self.device = device
-        self.pad_reference = pad_reference
+        self.pad_reference = cfg.pad_reference
         self.ranks = ranks
-        self.max_margin = max_margin
+        self.max_margin = cfg.max_margin
 
     @torch.no_grad()
     def style_reward(self, windows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

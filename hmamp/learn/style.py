@@ -62,14 +62,7 @@ class StyleReward:
         self.feature_index = AMP_FEATURE_SETS[m.features]
         dt = float(cfg.env.control_dt) / m.time_scale  # clip time between two reference frames
         self.motion = MotionDataset(clips, dt=dt, history=m.history, device=device)
-        self.amp = AMP(
-            m.history + 1, len(self.feature_index), self.sample_reference, hidden_dims=a.hidden_dims,
-            activation=a.activation, normalize=a.normalize_inputs, learning_rate=a.learning_rate,
-            weight_decay_trunk=a.weight_decay_trunk, weight_decay_head=a.weight_decay_head,
-            grad_penalty=a.grad_penalty, num_updates=a.num_updates, batch_size=a.batch_size,
-            replay_size=a.replay_size, gamma_d=a.gamma_d, device=device, pad_reference=a.pad_reference,
-            ranks=ranks, max_margin=a.max_margin,
-        )
+        self.amp = AMP(m.history + 1, len(self.feature_index), self.sample_reference, a, device, ranks)
         self.history: torch.Tensor | None = None  # (N, H + 1, F): each env's last frames
         self.windows: torch.Tensor | None = None  # (T, N, H + 1, F): this rollout's transitions
         self._style_sum = torch.zeros(num_envs)  # r_s so far in each episode (the end payouts)
