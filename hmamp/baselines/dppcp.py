@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from hmamp.motion.features import level_surface
 from hmamp.sim import gen3
 from hmamp.sim.ik import joint_ranges, solve_pose
 
@@ -152,7 +153,7 @@ def plan(ik: DifferentialIK, target: np.ndarray, cfg: DPPCPConfig, speed_limit: 
     via = np.asarray(target, dtype=np.float64) + cfg.via_height * axis
     end = np.asarray(target, dtype=np.float64) - cfg.overshoot * axis
     # a table nail's strike plane turns through the base axis toward it; a wall's stays put
-    yaw = float(np.arctan2(target[1], target[0])) if axis[2] > 0.99 else 0.0
+    yaw = float(np.arctan2(target[1], target[0])) if level_surface(axis) else 0.0
     q_app = ik.segment(ik.home, start, via, 0.0, yaw)
     q_hit = ik.segment(q_app[-1], via, end, yaw, yaw)
     lim = cfg.speed_margin * np.asarray(speed_limit, dtype=np.float64)

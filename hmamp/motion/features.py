@@ -101,6 +101,13 @@ def strike_plane_rotation(pivot: np.ndarray, target: np.ndarray | None, axis: np
 
 
 
+def level_surface(axis) -> bool:
+    """Whether a nail with outward ``axis`` (3,) stands in a surface within 30 degrees of
+    horizontal: its strike frame's forward is then away from the pivot (a yaw), not along the surface."""
+    a = np.asarray(axis, np.float64)
+    return bool(a[2] ** 2 >= 0.75 * float(a @ a))
+
+
 def _axis_frame(pivot: np.ndarray, target: np.ndarray, axis: np.ndarray) -> np.ndarray:
     """:func:`strike_plane_rotation` for a given outward ``axis``: rows (forward, axis x forward, axis)."""
     z = unit(np.broadcast_to(axis, np.broadcast_shapes(pivot.shape, target.shape, axis.shape)))
@@ -108,7 +115,7 @@ def _axis_frame(pivot: np.ndarray, target: np.ndarray, axis: np.ndarray) -> np.n
     along = down - np.einsum("...i,i->...", z, down)[..., None] * z  # down, in the surface
     away = target - pivot
     away = away - np.einsum("...i,...i->...", z, away)[..., None] * z  # away from the pivot, in it
-    steep = _norm(along) > 0.5  # the surface is tilted more than 30 degrees from horizontal
+    steep = _norm(along) > 0.5  # not a level_surface: tilted more than 30 degrees from horizontal
     x = unit(np.where(steep[..., None], along, away))
     world_x = np.array([1.0, 0.0, 0.0])  # a target over the pivot has no forward: world x, as the identity
     x = np.where((_norm(x) > 0.5)[..., None], x, unit(world_x - np.einsum("...i,i->...", z, world_x)[..., None] * z))

@@ -9,7 +9,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from hmamp.motion.features import strike_plane_rotation
+from hmamp.motion.features import level_surface, strike_plane_rotation
 from hmamp.sim import gen3
 from hmamp.sim.ik import joint_ranges, solve_pose
 
@@ -84,8 +84,8 @@ def scripted_strike_actions(env, lift: float = 0.30, speed: float = 0.3, aim_off
     targets = env.targets().astype(np.float64)
     if aim_offset is not None:
         targets = targets + aim_offset
-    vertical = np.allclose(env.target_axis, [0.0, 0.0, 1.0])  # the table's frame follows each head target
+    level = level_surface(env.target_axis)  # the table's frame follows each head target
     plans = [strike_plan(env.model, t, lift=lift, speed=speed, control_dt=env.cfg.control_dt, axis=env.target_axis,
-                         frame=None if vertical else strike_plane_rotation(np.zeros(3), t, env.target_axis).T,
+                         frame=None if level else strike_plane_rotation(np.zeros(3), t, env.target_axis).T,
                          home=env.HOME_QPOS) for t in targets]
     return plan_to_actions(stack_plans(plans), env.default_qpos, env.cfg.action_scale)
