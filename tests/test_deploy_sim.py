@@ -54,7 +54,6 @@ def parts(meta, nail_xy):
                 watchdog=Watchdog(DT))
 
 
-
 def assert_continuous(trace: dict) -> None:
     """Each velocity command within the acceleration limit (8.6 rad/s², the Gen3's smallest) of
     the one before. Where a loaded machine started a period late, the robot braked on by a
@@ -64,6 +63,7 @@ def assert_continuous(trace: dict) -> None:
     steps = 1 + np.ceil(late / DT - 1e-9)
     over = np.abs(np.diff(v, axis=0)).max(axis=1) / (8.6 * DT * steps)
     assert over.max() <= 1.0 + 1e-6, [(i, round(float(over[i]), 3), trace["t"][i:i + 2]) for i in np.flatnonzero(over > 1.0 + 1e-6)]
+
 
 def test_a_strike_on_the_sim_robot(policy, realtime):
     from hmamp.deploy.trials import run_sim_trials
