@@ -15,6 +15,7 @@ import pytest
 from deploy_helpers import exported
 from hmamp.cli import main
 from hmamp.errors import UserError
+from hmamp.sim import gen3
 
 DT = 0.02
 
@@ -55,13 +56,13 @@ def parts(meta, nail_xy):
 
 
 def assert_continuous(trace: dict) -> None:
-    """Each velocity command within the acceleration limit (8.6 rad/s², the Gen3's smallest) of
+    """Each velocity command within the acceleration limit (Kinova's, 8.6 rad/s² at every joint) of
     the one before. Where a loaded machine started a period late, the robot braked on by a
     period's step of its own in between (loop.coast), so that gap may hold one more step."""
     v = np.array(trace["v_cmd"])
     late = np.maximum(np.diff(trace["t"]) + np.array(trace["compute_ms"][1:]) / 1e3 - DT, 0.0)
     steps = 1 + np.ceil(late / DT - 1e-9)
-    over = np.abs(np.diff(v, axis=0)).max(axis=1) / (8.6 * DT * steps)
+    over = (np.abs(np.diff(v, axis=0)) / gen3.ACCELERATION_LIMIT).max(axis=1) / (DT * steps)
     assert over.max() <= 1.0 + 1e-6, [(i, round(float(over[i]), 3), trace["t"][i:i + 2]) for i in np.flatnonzero(over > 1.0 + 1e-6)]
 
 
