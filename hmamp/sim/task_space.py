@@ -91,3 +91,14 @@ def joint_velocities(jac: np.ndarray, twist: np.ndarray, q: np.ndarray, q_home: 
     rest = twist - (jac @ home[:, :, None])[:, :, 0]
     x = np.linalg.solve(jac @ jt + damping * np.eye(6), rest[:, :, None])
     return home + (jt @ x)[:, :, 0]
+
+
+def joint_velocities_along(jac: np.ndarray, twist: np.ndarray, q: np.ndarray, q_home: np.ndarray, null_gain: float,
+                           axis: np.ndarray, damping: float = DAMPING) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`joint_velocities` in two parts ``(first, rest)`` (N, 7) rad/s that sum to it:
+    ``first`` gives the head's velocity along the unit ``axis`` (3,), ``rest`` the rest of the
+    twist and the null-space drift (for :func:`hmamp.sim.reference.prioritized_into_limits`)."""
+    along = np.zeros_like(twist)
+    along[:, :3] = (twist[:, :3] @ axis)[:, None] * axis
+    first = joint_velocities(jac, along, q, q, 0.0, damping)
+    return first, joint_velocities(jac, twist, q, q_home, null_gain, damping) - first
