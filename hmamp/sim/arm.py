@@ -84,6 +84,8 @@ class ArmEnv:
 
     HOME_QPOS = gen3.HOME_QPOS  # rad: where episodes start, the null-space drift's rest and absolute actions' zero
 
+    target_axis: np.ndarray | None = None  # a task's target's outward axis (3,), world: env.axis_first keeps its speed first
+
     def __init__(self, cfg: EnvConfig | None = None, seed: int = 0, backend: PhysicsBackend | None = None) -> None:
         self.cfg = cfg = check_config(cfg or EnvConfig())
         self.nsub = int(round(cfg.control_dt / cfg.timestep))
@@ -204,9 +206,8 @@ class ArmEnv:
         if cfg.action_mode == "cartesian":
             twist = np.concatenate([cfg.head_speed * a_clip[:, :3], cfg.turn_rate * a_clip[:, 3:]], axis=1)
             jac = self._head_jacobian(self._q_ref)
-            axis = getattr(self, "target_axis", None)
-            if cfg.axis_first and self.limited and axis is not None:
-                first, rest = joint_velocities_along(jac, twist, self._q_ref, self._home, cfg.null_gain, axis)
+            if cfg.axis_first and self.limited and self.target_axis is not None:
+                first, rest = joint_velocities_along(jac, twist, self._q_ref, self._home, cfg.null_gain, self.target_axis)
                 qd = prioritized_into_limits(first, rest, self._vmax)
             else:
                 qd = joint_velocities(jac, twist, self._q_ref, self._home, cfg.null_gain)
