@@ -24,7 +24,7 @@ FIELDS = {
          "goal_weight", "style_weight", "style_payout", "reward_dt_scale", "init_from", "device", "torch_threads"],
     "env": ["task", "num_envs", "episode_steps", "control_dt", "timestep", "gains", "arm", "randomize",
             "friction_range", "gain_scale_range", "obs_noise", "noise_pos", "noise_joint", "nail_x", "nail_y",
-            "action_mode", "action_scale", "head_speed", "turn_rate", "null_gain", "action_clip", "axis_first", "knock_force",
+            "action_mode", "action_scale", "head_speed", "turn_rate", "null_gain", "action_clip", "knock_force",
             "max_blows", "clear_height",
             "w_force", "force_scale", "force_budget_steps", "strike_after_steps", "reward_gamma", "w_distance", "w_aim", "aim_scale",
             "start_pose_fraction", "start_pose_velocity", "start_pose_pitch",

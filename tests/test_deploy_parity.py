@@ -35,14 +35,13 @@ def test_encoder_observation_matches_the_env():
         env.step(rng.uniform(-1, 1, (3, 6)).astype(np.float32))
 
 
-@pytest.mark.parametrize("mode, axis_first", [("cartesian", False), ("cartesian", True), ("absolute", False)])
-def test_action_map_matches_the_env(meta, mode, axis_first):
+@pytest.mark.parametrize("mode", ["cartesian", "absolute"])
+def test_action_map_matches_the_env(meta, mode):
     from hmamp.deploy.actions import ActionMap
 
-    env = HammerEnv(EnvConfig(num_envs=2, threads=1, action_mode=mode, axis_first=axis_first), seed=1)
+    env = HammerEnv(EnvConfig(num_envs=2, threads=1, action_mode=mode), seed=1)
     env.reset(seed=1)
-    axis = [float(x) for x in env.target_axis] if axis_first else None
-    side = {**meta, "action": {**meta["action"], "mode": mode, "axis_first": axis}}
+    side = {**meta, "action": {**meta["action"], "mode": mode}}
     amap = ActionMap(side, env.model)
     rng = np.random.default_rng(1)
     q_ref, v_ref = env._q_ref[0].copy(), env._v_ref[0].copy()

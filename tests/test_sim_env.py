@@ -2,8 +2,6 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from hmamp.errors import UserError
 from hmamp.sim.env_config import EnvConfig
@@ -177,44 +175,3 @@ def test_head_jacobian_matches_mujoco():
         mujoco.mj_comPos(model, data)
         mujoco.mj_jacSite(model, data, jp, jr, model.site("head").id)
         np.testing.assert_allclose(jac[i], np.vstack([jp[:, :7], jr[:, :7]]), atol=1e-10)
-
-
-@given(st.integers(0, 2**32 - 1), st.floats(0.1, 5.0), st.floats(0.01, 5.0))
-@settings(max_examples=60, deadline=None)
-def test_prioritized_scaling_keeps_the_first_part_and_the_limits(seed, first_scale, rest_scale):
-    from hmamp.sim.reference import prioritized_into_limits, scaled_into_limits
-
-    rng = np.random.default_rng(seed)
-    vmax = rng.uniform(0.5, 1.5, 7)
-    first, rest = first_scale * rng.normal(size=(4, 7)), rest_scale * rng.normal(size=(4, 7))
-    qd = prioritized_into_limits(first, rest, vmax)
-    assert (np.abs(qd) <= vmax * (1 + 1e-9)).all()
-    inside = (np.abs(first + rest) <= vmax).all(axis=1)
-    np.testing.assert_allclose(qd[inside], (first + rest)[inside], atol=1e-12)  # nothing to scale
-    for i in np.flatnonzero(~inside):  # first as far as it fits, then rest scaled, never reversed or grown
-        left = qd[i] - scaled_into_limits(first[i], vmax)
-        k = float(left @ rest[i] / max(rest[i] @ rest[i], 1e-300))
-        np.testing.assert_allclose(left, k * rest[i], atol=1e-9)
-        assert -1e-9 <= k <= 1 + 1e-9
-
-
-def test_axis_first_keeps_the_descent_under_sideways_corrections():
-    """A descent with bang-bang sideways corrections: scaled as a whole, the corrections take the
-    joints' speed; with ``axis_first`` the head comes down as fast as it does alone."""
-    def descent(axis_first, jitter):
-        env = make(2, action_mode="cartesian", randomize=False, obs_noise=False, axis_first=axis_first)
-        env.reset(seed=1)
-        z = []
-        for t in range(55):
-            a = np.zeros((2, 6), np.float32)
-            a[:, 2] = 3.0 if t < 25 else -3.0
-            if t >= 25:
-                a[:, 0] = jitter * (1 if t % 2 else -1)
-                a[:, 1] = 0.7 * jitter * (1 if (t // 2) % 2 else -1)
-            env.step(a)
-            z.append(env.keypoints()[:, 6, 2].mean())
-        return (z[30] - z[50]) / (20 * env.cfg.control_dt)  # m/s down
-
-    alone = descent(False, 0.0)
-    assert descent(False, 3.0) < 0.8 * alone  # the corrections take the speed
-    assert descent(True, 3.0) > 0.95 * alone

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hmamp.sim.reference import at_velocity, prioritized_into_limits, toward_target
-from hmamp.sim.task_space import HeadJacobian, joint_velocities, joint_velocities_along
+from hmamp.sim.reference import at_velocity, toward_target
+from hmamp.sim.task_space import HeadJacobian, joint_velocities
 
 
 class ActionMap:
@@ -36,8 +36,6 @@ class ActionMap:
         self.q_lo = np.array([-np.inf if x is None else x for x in lim["position_lower"]])
         self.q_hi = np.array([np.inf if x is None else x for x in lim["position_upper"]])
         self.jacobian = HeadJacobian(model) if self.mode == "cartesian" else None
-        axis = a.get("axis_first")  # the nail's axis whose head motion is scaled into the limits first, or null
-        self.axis_first = None if axis is None else np.asarray(axis, np.float64)
 
     def step(self, action: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         a = np.clip(np.asarray(action, np.float32), -self.clip, self.clip).astype(np.float64)
@@ -45,13 +43,7 @@ class ActionMap:
         v_ref = np.asarray(v_ref, np.float64)
         if self.mode == "cartesian":
             twist = np.concatenate([self.head_speed * a[:3], self.turn_rate * a[3:]])[None]
-            jac = self.jacobian(q_ref[None])
-            if self.axis_first is not None:
-                first, rest = joint_velocities_along(jac, twist, q_ref[None], self.home, self.null_gain, self.axis_first,
-                                                     self.damping)
-                qd = prioritized_into_limits(first, rest, self.vmax)[0]
-            else:
-                qd = joint_velocities(jac, twist, q_ref[None], self.home, self.null_gain, self.damping)[0]
+            qd = joint_velocities(self.jacobian(q_ref[None]), twist, q_ref[None], self.home, self.null_gain, self.damping)[0]
             return at_velocity(qd, q_ref, v_ref, self.vmax, self.amax, self.dt, self.q_lo, self.q_hi)
         q_des = np.clip(self.home + self.scale * a, self.q_lo, self.q_hi)
         return toward_target(q_des, q_ref, v_ref, self.vmax, self.amax, self.dt)

@@ -22,7 +22,6 @@ from hmamp.sim.arm import REFERENCE_SPEED_FRACTION
 from hmamp.sim.env_config import EnvConfig
 from hmamp.sim.observation import OBS_UNITS
 from hmamp.sim.scene import TABLE_Z
-from hmamp.tasks.hammer.env import HammerEnv
 from hmamp.tasks.hammer.scene import ASSET, NAIL_HEAD_Z
 from hmamp.sim.task_space import DAMPING
 
@@ -33,8 +32,7 @@ ACTION_MEANING = {
     "cartesian": "a (6,): the hammer head's linear velocity head_speed*a[:3] m/s and the hammer's angular "
                  "velocity turn_rate*a[3:] rad/s (base frame), turned into joint velocities by damped least "
                  "squares on the head site Jacobian (lambda^2 = jacobian_damping) plus null_gain*(home - q_ref) "
-                 "in its null space, then scaled into reference_speed_fraction * velocity limits (as a whole, or with axis_first its "
-                 "motion along that axis first and the rest into the speed left) and "
+                 "in its null space, then scaled as a whole into reference_speed_fraction * velocity limits and "
                  "the acceleration limits, integrated into the joint reference q_ref",
     "absolute": "a (7,): joint target q_des = home + action_scale * a (rad), approached by q_ref within "
                 "reference_speed_fraction * velocity limits and the acceleration limits",
@@ -87,8 +85,6 @@ def sidecar_dict(trained, onnx_name: str, onnx_sha256: str, parity: dict) -> dic
                    "action_scale": cfg.action_scale,
                    "head_speed": cfg.head_speed, "turn_rate": cfg.turn_rate, "null_gain": cfg.null_gain,
                    "jacobian_damping": DAMPING, "reference_speed_fraction": REFERENCE_SPEED_FRACTION,
-                   # base frame: the head's motion along it scaled into the limits first, the rest into what is left
-                   "axis_first": [float(x) for x in HammerEnv.target_axis] if cfg.axis_first and cfg.action_mode == "cartesian" else None,
                    "meaning": ACTION_MEANING[cfg.action_mode],
                    "command": "the joint reference (q_ref rad, v_ref rad/s) at the end of each control period"},
         "joint_names": list(gen3.JOINT_NAMES),

@@ -53,9 +53,9 @@ from hmamp.sim import gen3
 from hmamp.sim.backend import MujocoBackend, PhysicsBackend
 from hmamp.sim.env_config import EnvConfig, check_config, speed_limited
 from hmamp.sim.observation import build_observation, obs_layout
-from hmamp.sim.reference import at_velocity, prioritized_into_limits, scaled_into_limits, toward_target
+from hmamp.sim.reference import at_velocity, scaled_into_limits, toward_target
 from hmamp.sim.scene import KEYPOINT_SITES, scene_xml
-from hmamp.sim.task_space import HeadJacobian, joint_velocities, joint_velocities_along
+from hmamp.sim.task_space import HeadJacobian, joint_velocities
 from hmamp.sim.warp_backend import WarpBackend
 
 REFERENCE_SPEED_FRACTION = 0.95  # the reference keeps 5 % below the limit: tracking overshoot room
@@ -83,8 +83,6 @@ class ArmEnv:
     FRICTION_GEOMS = ("hammer_head",)  # geoms whose friction is randomised per episode; a task adds its own
 
     HOME_QPOS = gen3.HOME_QPOS  # rad: where episodes start, the null-space drift's rest and absolute actions' zero
-
-    target_axis: np.ndarray | None = None  # a task's target's outward axis (3,), world: env.axis_first keeps its speed first
 
     def __init__(self, cfg: EnvConfig | None = None, seed: int = 0, backend: PhysicsBackend | None = None) -> None:
         self.cfg = cfg = check_config(cfg or EnvConfig())
@@ -205,12 +203,7 @@ class ArmEnv:
         a_clip = np.clip(a, -cfg.action_clip, cfg.action_clip).astype(np.float64)
         if cfg.action_mode == "cartesian":
             twist = np.concatenate([cfg.head_speed * a_clip[:, :3], cfg.turn_rate * a_clip[:, 3:]], axis=1)
-            jac = self._head_jacobian(self._q_ref)
-            if cfg.axis_first and self.limited and self.target_axis is not None:
-                first, rest = joint_velocities_along(jac, twist, self._q_ref, self._home, cfg.null_gain, self.target_axis)
-                qd = prioritized_into_limits(first, rest, self._vmax)
-            else:
-                qd = joint_velocities(jac, twist, self._q_ref, self._home, cfg.null_gain)
+            qd = joint_velocities(self._head_jacobian(self._q_ref), twist, self._q_ref, self._home, cfg.null_gain)
             self._reference_velocity(qd)
         else:
             q_des = self._home + cfg.action_scale * a_clip

@@ -43,10 +43,6 @@ class EnvConfig:
         turn_rate: rad/s per unit action, cartesian mode.
         null_gain: 1/s, cartesian mode: the arm's posture drifts back toward home.
         action_clip: actions are clipped to +- this.
-        axis_first: cartesian mode with speed limits: the head's motion along the task's target
-            axis (the nail's) is scaled into the joint speed limits first, the rest of the twist
-            into the speed left (:func:`hmamp.sim.reference.prioritized_into_limits`); without
-            it the joint velocities are scaled as a whole.
         knock_force: N, peak head-nail force over the substeps that knocks (starts a blow).
         max_blows: the episode ends once this many blows are over (1: at the end of the first
             blow, the metrics' blow; 0: only at the time limit or a failure, so that a policy
@@ -102,7 +98,6 @@ class EnvConfig:
     turn_rate: float = 2.0
     null_gain: float = 1.0
     action_clip: float = 10.0
-    axis_first: bool = False
     knock_force: float = 20.0
     max_blows: int = 1
     clear_height: float = 0.05

@@ -18,20 +18,6 @@ def scaled_into_limits(qd: np.ndarray, vmax: np.ndarray) -> np.ndarray:
     return qd / np.maximum(over, 1.0)
 
 
-def prioritized_into_limits(first: np.ndarray, rest: np.ndarray, vmax: np.ndarray) -> np.ndarray:
-    """``first + rest`` rad/s where it is inside ``|qd| <= vmax``; else ``s1 * first + s2 * rest``:
-    ``first`` scaled as a whole into the limits (``s1 <= 1``), then ``rest`` by the largest
-    ``s2 <= 1`` the speed left to each joint allows. So a motion that matters more (the head along
-    the nail's axis) keeps its speed when the rest (sideways corrections, the turn) would take it."""
-    whole = first + rest
-    first = scaled_into_limits(first, vmax)
-    room = vmax - np.sign(rest) * first  # per joint, >= 0: how far rest may go its own way
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s2 = np.where(np.abs(rest) > 0, room / np.abs(rest), np.inf).min(axis=-1, keepdims=True)
-    fits = (np.abs(whole) <= vmax).all(axis=-1, keepdims=True)
-    return np.where(fits, whole, first + np.clip(s2, 0.0, 1.0) * rest)
-
-
 def toward_target(q_des: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray, vmax: np.ndarray, amax: np.ndarray,
                   dt: float) -> tuple[np.ndarray, np.ndarray]:
     """``(q_ref', v_ref')``: one period toward ``q_des`` within the limits, each joint slowing

@@ -85,25 +85,9 @@ def joint_velocities(jac: np.ndarray, twist: np.ndarray, q: np.ndarray, q_home: 
     """Joint velocities ``(N, 7)`` rad/s giving ``twist (N, 6)`` (m/s, rad/s) at Jacobians
     ``jac (N, 6, 7)``, plus ``null_gain`` (1/s) times the way home ``q_home - q`` projected
     into the null space (it changes the arm's posture, not the head's motion)."""
-    home = null_gain * (q_home - q)
-    return home + _pinv_times(jac, twist[:, :, None] - jac @ home[:, :, None], damping)[:, :, 0]
-
-
-def joint_velocities_along(jac: np.ndarray, twist: np.ndarray, q: np.ndarray, q_home: np.ndarray, null_gain: float,
-                           axis: np.ndarray, damping: float = DAMPING) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`joint_velocities` in two parts ``(first, rest)`` (N, 7) rad/s that sum to it:
-    ``first`` gives the head's velocity along the unit ``axis`` (3,), ``rest`` the rest of the
-    twist and the null-space drift (for :func:`hmamp.sim.reference.prioritized_into_limits`)."""
-    home = null_gain * (q_home - q)
-    along = np.zeros_like(twist)
-    along[:, :3] = (twist[:, :3] @ axis)[:, None] * axis
-    rhs = np.stack([along, twist - along - (jac @ home[:, :, None])[:, :, 0]], axis=2)  # one solve, two columns
-    parts = _pinv_times(jac, rhs, damping)
-    return parts[:, :, 0], home + parts[:, :, 1]
-
-
-def _pinv_times(jac: np.ndarray, rhs: np.ndarray, damping: float = DAMPING) -> np.ndarray:
-    """``pinv(J) @ rhs`` (N, 7, k), ``pinv = J^T (J J^T + damping I)^-1``: damped least squares.
-    With the null-space drift ``h``: ``pinv twist + (I - pinv J) h = h + pinv (twist - J h)``."""
+    # pinv twist + (I - pinv J) home = home + pinv (twist - J home), pinv = J^T (J J^T + damping I)^-1
     jt = np.swapaxes(jac, 1, 2)
-    return jt @ np.linalg.solve(jac @ jt + damping * np.eye(6), rhs)
+    home = null_gain * (q_home - q)
+    rest = twist - (jac @ home[:, :, None])[:, :, 0]
+    x = np.linalg.solve(jac @ jt + damping * np.eye(6), rest[:, :, None])
+    return home + (jt @ x)[:, :, 0]
