@@ -170,3 +170,21 @@ def test_a_knock_before_the_beat_is_a_failure_that_pays_nothing():
     _, early = run(int(end.max()) + 5)  # the same strike, now before the beat
     assert early["failure"].all() and not early["success"].any()
     assert (early["force"] == 0).all() and (early["knocks"] == 0).all()
+
+
+def test_the_learner_s_env_without_signals_steps_the_same():
+    """``env.signals = False`` (how the learner steps it) skips evaluation's figures only: the same
+    observations, rewards, knocks and ends as with them, and no ``info["signals"]``."""
+    runs = []
+    for signals in (True, False):
+        env = HammerEnv(EnvConfig(num_envs=2, threads=1, randomize=False, obs_noise=False, max_blows=3), seed=0)
+        env.signals = signals
+        env.reset(placement=NAILS)
+        actions = scripted_strike_actions(env, speed=0.3)
+        steps = [env.step(actions[min(t, len(actions) - 1)]) for t in range(len(actions) + 30)]
+        assert ("signals" in steps[-1][4]) == signals
+        runs.append([(obs, r, term, trunc, info["knock"], info["rest"]) for obs, r, term, trunc, info in steps])
+    assert sum(int(s[4].sum()) for s in runs[0]) >= 2  # blows were dealt
+    for with_signals, without in zip(*runs):
+        for x, y in zip(with_signals, without):
+            np.testing.assert_array_equal(x, y)

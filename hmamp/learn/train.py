@@ -57,6 +57,7 @@ def make_runner(cfg: TrainConfig, out_dir: str | Path | None = None, progress: b
     clips = [cap_head_speed(c, cfg.motion.speed_cap) for c in clips]
     # the strike's time budget uses exactly PPO's discount
     env = make_env(dataclasses.replace(cfg.env, reward_gamma=cfg.ppo.gamma), seed=seed)
+    env.signals = False  # evaluation's per-step physics figures: the learner reads none of them
     if cfg.env.start_pose_fraction > 0:  # reference state initialisation from the clips
         env.use_reference_starts(clips, cfg.motion.time_scale)
     return AMPRunner(cfg, env, clips, device, out_dir, progress, ranks)

@@ -124,6 +124,9 @@ class ArmEnv:
         self._v_ref = np.zeros((n, 7))
         self._prev_action = np.zeros((n, self.action_dim), np.float32)
         self._step = np.zeros(n, np.int64)
+        # info["signals"]: the per-step physics figures evaluation's metrics read; the learner
+        # never reads them and turns them off (Python work between two physics calls)
+        self.signals = True
 
     @staticmethod
     def load_scene() -> mujoco.MjModel:
@@ -226,19 +229,20 @@ class ArmEnv:
 
     def _arm_signals(self, sens: np.ndarray, qvel: np.ndarray) -> dict[str, np.ndarray]:
         """The arm's figures of the step just taken (float64): ``keypoints (N, 7, 3)`` m at its
-        end, ``head_sub (N, nsub, 3)`` m the head at every substep, ``torque (N, nsub, 7)`` N*m,
-        ``power (N, nsub, 7)`` W per joint and substep, ``energy`` J of |power|, ``peak_qvel (N, 7)``
-        rad/s."""
-        dt = self.backend.timestep
+        end, ``head_sub (N, nsub, 3)`` m the head at every substep; with :attr:`signals` also
+        ``torque (N, nsub, 7)`` N*m, ``power (N, nsub, 7)`` W per joint and substep, ``energy`` J of
+        |power|, ``peak_qvel (N, 7)`` rad/s."""
+        last = sens[:, -1]
+        out = {"keypoints": np.stack([last[:, s] for s in self._s_kp], axis=1),
+               "head_sub": sens[:, :, self._s_kp[HEAD]]}
+        if not self.signals:
+            return out
         tau = sens[:, :, self._s_tau]
         power = tau * qvel[:, :, :7]
-        last = sens[:, -1]
-        return {
-            "keypoints": np.stack([last[:, s] for s in self._s_kp], axis=1),
-            "head_sub": sens[:, :, self._s_kp[HEAD]],
+        return out | {
             "torque": tau,
             "power": power,
-            "energy": np.abs(power).sum(axis=(1, 2)) * dt,
+            "energy": np.abs(power).sum(axis=(1, 2)) * self.backend.timestep,
             "peak_qvel": np.abs(qvel[:, :, :7]).max(axis=1),
         }
 

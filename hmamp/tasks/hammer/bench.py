@@ -1,6 +1,8 @@
 """Throughput of HammerEnv against the raw C limit of the same compiled model.
 
-* env: ``HammerEnv.step`` with a uniform random policy, control steps (all envs) per second;
+* env: ``HammerEnv.step`` with a uniform random policy, control steps (all envs) per second, as
+  the learner steps it (``env.signals`` off: evaluation's per-step physics figures not made);
+  ``env_signals``: the same with them, as evaluation steps it;
 * rollout: the same per-env models stepped by ``mujoco.rollout`` with the same threads, from the
   same states and with the controls the env produced, without any Python in between, two ways:
   ``per_step``, one call per control step (``nsub`` substeps), which is what the env must do
@@ -54,7 +56,8 @@ def bench_cpu(num_envs: int, seconds: float, threads: int = 0, seed: int = 0, ch
               action_mode: str = "cartesian", progress: bool = True) -> dict:
     """Interleaved rounds, so that a load from elsewhere hits all three alike: ``chunk`` env steps
     of a random policy, then their controls replayed from the same start state by raw rollout
-    calls, per control step and chunked. Returns each figure's median over the rounds."""
+    calls, per control step and chunked; every other round the env makes its signals
+    (``env_signals``). Returns each figure's median over the rounds."""
     env = HammerEnv(EnvConfig(num_envs=num_envs, threads=threads, action_mode=action_mode), seed=seed)
     be, nsub = env.backend, env.nsub
     rng = np.random.default_rng(seed)
@@ -62,18 +65,19 @@ def bench_cpu(num_envs: int, seconds: float, threads: int = 0, seed: int = 0, ch
     out_sens = np.empty((num_envs, chunk * nsub, be.nsensordata))
     step_state = np.empty((num_envs, nsub, be.nstate))
     step_sens = np.empty((num_envs, nsub, be.nsensordata))
-    rates: dict[str, list[float]] = {"env": [], "per_step": [], "chunked": []}
+    rates: dict[str, list[float]] = {"env": [], "env_signals": [], "per_step": [], "chunked": []}
     t_end = time.perf_counter() + seconds
     with rollout.Rollout(nthread=be.threads if be.threads > 1 else 0) as pool, \
             bar(None, "bench sim", unit="round", disable=not progress) as pb:
-        while time.perf_counter() < t_end or not rates["env"]:
+        while time.perf_counter() < t_end or not rates["env_signals"]:
             actions = rng.uniform(-1, 1, (chunk, num_envs, env.action_dim)).astype(np.float32)
             state0, ctrls = be._state.copy(), []
+            env.signals = len(rates["env"]) > len(rates["env_signals"])
             t0 = time.perf_counter()
             for a in actions:
                 env.step(a)
                 ctrls.append(env._ctrl.copy())
-            rates["env"].append(chunk * num_envs / (time.perf_counter() - t0))
+            rates["env_signals" if env.signals else "env"].append(chunk * num_envs / (time.perf_counter() - t0))
             ctrl = np.repeat(np.stack(ctrls, axis=1), nsub, axis=1)  # (N, chunk*nsub, nu)
             steps = [np.ascontiguousarray(ctrl[:, k * nsub:(k + 1) * nsub]) for k in range(chunk)]
             t0 = time.perf_counter()
@@ -106,9 +110,11 @@ def bench_sim(num_envs: int = 256, seconds: float = 20.0, threads: int = 0, prog
         "substeps": r["nsub"],
         "rounds": r["rounds"],
         "env_steps_per_s": round(r["env"], 1),
+        "env_signals_steps_per_s": round(r["env_signals"], 1),
         "rollout_steps_per_s": round(r["per_step"], 1),
         "rollout_chunked_steps_per_s": round(r["chunked"], 1),
         "ratio": round(r["env"] / r["per_step"], 3),
+        "ratio_signals": round(r["env_signals"] / r["per_step"], 3),
         "ratio_chunked": round(r["env"] / r["chunked"], 3),
     }
 

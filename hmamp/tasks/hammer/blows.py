@@ -127,5 +127,11 @@ class Blows:
         rows = np.arange(len(k))
         speed = np.linalg.norm(heads[rows, k - 1] - heads[rows, k - 2], axis=1) / self.timestep
         frac = np.abs(qvels[rows, k - 1]) / self.velocity_limit
-        self.head_hist, self.qvel_hist = heads[:, -2:].copy(), qvels[:, -2:].copy()
+        self.remember(head, qvel)
         return np.where(hit, speed, 0.0), np.where(hit[:, None], frac, 0.0)
+
+    def remember(self, head: np.ndarray, qvel: np.ndarray) -> None:
+        """Keep the last two substeps of ``head (N, nsub, 3)`` m and ``qvel (N, nsub, 7)`` rad/s for
+        the next step's closing and impact speeds (:meth:`impact` does it itself)."""
+        self.head_hist = np.concatenate([self.head_hist, head], axis=1)[:, -2:].copy()
+        self.qvel_hist = np.concatenate([self.qvel_hist, qvel], axis=1)[:, -2:].copy()

@@ -170,10 +170,8 @@ class HammerEnv(ArmEnv):
         }
 
     def _info(self, ends, terms, budget, rest, arm, force, fmag, qvel, nail, last, diverged) -> dict[str, Any]:
-        blow, failure, dt = ends["blow"], ends["failure"], self.backend.timestep
-        impact_speed, impact_qvel = self.blows.impact(fmag, arm["head_sub"], qvel[:, :, :7])
-        power = arm["power"]
-        return {
+        failure = ends["failure"]
+        info = {
             "reward_terms": terms,
             "knock": ends["knock"],  # a blow's force first passed knock_force in this step (it pays)
             "blows": self.blows.count.copy(),  # blows counted in the episode so far
@@ -185,31 +183,42 @@ class HammerEnv(ArmEnv):
             "failure_contacts": {k: ends["contacts"][:, i] & failure for i, k in enumerate(self.FAILURE_CONTACTS)},
             "keypoints": arm["keypoints"].astype(np.float32),
             "target": nail.astype(np.float32),
-            "signals": {
-                "impulse": (force.sum(axis=1) * dt).astype(np.float32),  # N*s, every head-nail contact of the step
-                "blow_impulse": blow["impulse"].astype(np.float32),  # N*s, the blow's contact only
-                # its two phases (.blows): the first force pulse, then the arm pressing
-                "impact_impulse": blow["impact_impulse"].astype(np.float32),  # N*s
-                "pressing_impulse": blow["pressing_impulse"].astype(np.float32),  # N*s
-                "impact_time": blow["impact_time"].astype(np.float32),  # s of the impact phase in this step
-                "contact_time": blow["contact_time"].astype(np.float32),  # s of the blow's contact in this step
-                "peak_force": fmag.max(axis=1).astype(np.float32),
-                "force_trace": fmag.astype(np.float32),  # (N, nsub) |F| at every physics substep, N
-                "energy": arm["energy"].astype(np.float32),
-                # sum_i integral tau_i omega_i dt: the work the arm gets back while lowering counts against it
-                "energy_signed": (power.sum(axis=(1, 2)) * dt).astype(np.float32),
-                # sum_i integral max(tau_i omega_i, 0) dt, J: what motors without regeneration draw
-                "energy_positive": (np.maximum(power, 0.0).sum(axis=(1, 2)) * dt).astype(np.float32),
-                "impact_speed": impact_speed.astype(np.float32),  # m/s, head speed as it first touched the nail
-                "impact_qvel_fraction": impact_qvel.astype(np.float32),  # |qd_i| / limit_i at that instant
-                "torque": arm["torque"].mean(axis=1).astype(np.float32),
-                "qvel": qvel[:, -1, :7].astype(np.float32),
-                "qpos": self.backend.qpos[:, :7].astype(np.float32),  # rad, at the step's end
-                "peak_qvel": arm["peak_qvel"].astype(np.float32),
-                "head_pos": arm["keypoints"][:, HEAD].astype(np.float32),
-                "nail_depth": last[:, self._s_depth.start].astype(np.float32),
-            },
             "diverged": int(diverged.sum()),
+        }
+        if self.signals:
+            info["signals"] = self._signals(ends["blow"], arm, force, fmag, qvel, last)
+        else:
+            self.blows.remember(arm["head_sub"], qvel[:, :, :7])
+        return info
+
+    def _signals(self, blow, arm, force, fmag, qvel, last) -> dict[str, np.ndarray]:
+        """``info["signals"]``: the step's physics figures for evaluation's metrics (float32)."""
+        dt = self.backend.timestep
+        impact_speed, impact_qvel = self.blows.impact(fmag, arm["head_sub"], qvel[:, :, :7])
+        power = arm["power"]
+        return {
+            "impulse": (force.sum(axis=1) * dt).astype(np.float32),  # N*s, every head-nail contact of the step
+            "blow_impulse": blow["impulse"].astype(np.float32),  # N*s, the blow's contact only
+            # its two phases (.blows): the first force pulse, then the arm pressing
+            "impact_impulse": blow["impact_impulse"].astype(np.float32),  # N*s
+            "pressing_impulse": blow["pressing_impulse"].astype(np.float32),  # N*s
+            "impact_time": blow["impact_time"].astype(np.float32),  # s of the impact phase in this step
+            "contact_time": blow["contact_time"].astype(np.float32),  # s of the blow's contact in this step
+            "peak_force": fmag.max(axis=1).astype(np.float32),
+            "force_trace": fmag.astype(np.float32),  # (N, nsub) |F| at every physics substep, N
+            "energy": arm["energy"].astype(np.float32),
+            # sum_i integral tau_i omega_i dt: the work the arm gets back while lowering counts against it
+            "energy_signed": (power.sum(axis=(1, 2)) * dt).astype(np.float32),
+            # sum_i integral max(tau_i omega_i, 0) dt, J: what motors without regeneration draw
+            "energy_positive": (np.maximum(power, 0.0).sum(axis=(1, 2)) * dt).astype(np.float32),
+            "impact_speed": impact_speed.astype(np.float32),  # m/s, head speed as it first touched the nail
+            "impact_qvel_fraction": impact_qvel.astype(np.float32),  # |qd_i| / limit_i at that instant
+            "torque": arm["torque"].mean(axis=1).astype(np.float32),
+            "qvel": qvel[:, -1, :7].astype(np.float32),
+            "qpos": self.backend.qpos[:, :7].astype(np.float32),  # rad, at the step's end
+            "peak_qvel": arm["peak_qvel"].astype(np.float32),
+            "head_pos": arm["keypoints"][:, HEAD].astype(np.float32),
+            "nail_depth": last[:, self._s_depth.start].astype(np.float32),
         }
 
     def rest_of_episode(self, step: np.ndarray) -> np.ndarray:
