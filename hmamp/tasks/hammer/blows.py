@@ -80,11 +80,12 @@ class Blows:
         self.count += knock
         self.armed &= ~knock
         start = np.where(knock, np.argmax(contact, axis=1), -1)  # the blow's first contact substep
-        closing = self._closing_speed(contact, head_sub) > REST_SPEED if head_sub is not None else np.ones(n, bool)
         open_ = knock | (self.left > 0)  # a blow's window is open in this step
         impulse, impact = np.zeros((n, 3)), np.zeros((n, 3))
         impact_time, contact_time = np.zeros(n), np.zeros(n)
-        for j in range(nsub if open_.any() else 0):  # (most steps have no blow: skip the loop)
+        if open_.any():  # (most steps have no blow: skip the loop)
+            closing = self._closing_speed(contact, head_sub) > REST_SPEED if head_sub is not None else np.ones(n, bool)
+        for j in range(nsub if open_.any() else 0):
             opens = start == j
             self.left = np.where(opens, self.window, self.left)
             self.phase = np.where(opens, np.where(closing, IMPACT, PRESSING), self.phase)
@@ -133,5 +134,8 @@ class Blows:
     def remember(self, head: np.ndarray, qvel: np.ndarray) -> None:
         """Keep the last two substeps of ``head (N, nsub, 3)`` m and ``qvel (N, nsub, 7)`` rad/s for
         the next step's closing and impact speeds (:meth:`impact` does it itself)."""
-        self.head_hist = np.concatenate([self.head_hist, head], axis=1)[:, -2:].copy()
-        self.qvel_hist = np.concatenate([self.qvel_hist, qvel], axis=1)[:, -2:].copy()
+        if head.shape[1] >= 2:
+            self.head_hist, self.qvel_hist = head[:, -2:].copy(), qvel[:, -2:].copy()
+        else:
+            self.head_hist = np.concatenate([self.head_hist, head], axis=1)[:, -2:].copy()
+            self.qvel_hist = np.concatenate([self.qvel_hist, qvel], axis=1)[:, -2:].copy()
