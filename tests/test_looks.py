@@ -29,6 +29,17 @@ def test_score_puts_the_weaker_of_knocks_and_backswing_first_then_frechet():
     assert score(winds_up) > score(still)
 
 
+def test_a_run_without_the_style_keeps_its_best_knocks():
+    """RL-noAMP and the style-0 control are not paid to wind up: a chance wind-up in an early look
+    does not beat the later looks that knock more (the wall nail's RL-noAMP, 2026-12-24)."""
+    early = {"success": 0.52, "swing": 0.02, "frechet_m": 0.33}
+    late = {"success": 1.0, "swing": 0.0, "frechet_m": 0.33}
+    assert score(early) > score(late)  # with the style: the weaker of the two rates first
+    assert score(late, style=False) > score(early, style=False)
+    nearer = dict(late, frechet_m=0.30)
+    assert score(nearer, style=False) > score(late, style=False)
+
+
 def test_looks_keep_the_best_policy_and_leave_training_as_it_was(tmp_path, capsys):
     assert main(QUICK + ["--look-every", "2", "--out", str(tmp_path / "looked")]) == 0
     assert main(QUICK + ["--out", str(tmp_path / "plain")]) == 0

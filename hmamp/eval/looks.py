@@ -60,11 +60,16 @@ def look_at_policy(policy_path: Path, env_cfg, trials: int, seed: int, humans, o
     }
 
 
-def score(e: dict[str, float]) -> tuple[float, float, float]:
+def score(e: dict[str, float], style: bool = True) -> tuple[float, float, float]:
     """Higher is better: min(knock rate, backswing rate), then their sum (a policy that winds up
-    but does not knock yet beats one that does neither), then the lower head-path Frechet."""
+    but does not knock yet beats one that does neither), then the lower head-path Frechet. For a
+    run without the style reward (``style=False``: RL-noAMP, the style-0 control), which nothing
+    pays to wind up, the knock rate alone, then the lower Frechet (else a look that winds up by
+    chance in 2 % of its nails would beat every later one that never does)."""
     frechet = e["frechet_m"]  # NaN, or None as read from looks.json: no trial knocked
     defined = frechet is not None and np.isfinite(frechet)
+    if not style:
+        return e["success"], e["success"], -frechet if defined else -np.inf
     return min(e["success"], e["swing"]), e["success"] + e["swing"], -frechet if defined else -np.inf
 
 
@@ -98,11 +103,12 @@ class BestCheckpoint:
 
     def __init__(self, runner, out_dir: str | Path):
         self.cfg, self.out = runner.cfg.look, Path(out_dir)
+        self.score = lambda e: score(e, style=runner.cfg.style_weight > 0)
         self.humans = ev.human_reference(runner.cfg.motion.clips or None, ARM_START_HEIGHT)
         path = self.out / LOOKS_FILE
         # a resumed run keeps its looks: each was of a policy the run made, policy_best.pt among them
         self.looks = read_looks(path)
-        self.best = max(self.looks, key=score) if self.looks else None
+        self.best = max(self.looks, key=self.score) if self.looks else None
 
     def __call__(self, runner) -> dict[str, str]:
         if self.cfg.every <= 0 or runner.iteration % self.cfg.every or not runner.ranks.is_main:
@@ -110,7 +116,7 @@ class BestCheckpoint:
         candidate = self.out / f".{BEST_POLICY}.look"
         e = look(runner, candidate, self.cfg.trials, self.cfg.seed, self.humans)
         self.looks.append(e)
-        if self.best is None or score(e) > score(self.best):
+        if self.best is None or self.score(e) > self.score(self.best):
             self.best = e
             shutil.move(candidate, self.out / BEST_POLICY)  # a rename: atomic on one file system
         else:
