@@ -83,9 +83,10 @@ class Blows:
         open_ = knock | (self.left > 0)  # a blow's window is open in this step
         impulse, impact = np.zeros((n, 3)), np.zeros((n, 3))
         impact_time, contact_time = np.zeros(n), np.zeros(n)
-        if open_.any():  # (most steps have no blow: skip the loop)
+        blow = open_.any()  # (most steps have no blow: skip the closing speed and the loop)
+        if blow:
             closing = self._closing_speed(contact, head_sub) > REST_SPEED if head_sub is not None else np.ones(n, bool)
-        for j in range(nsub if open_.any() else 0):
+        for j in range(nsub if blow else 0):
             opens = start == j
             self.left = np.where(opens, self.window, self.left)
             self.phase = np.where(opens, np.where(closing, IMPACT, PRESSING), self.phase)
