@@ -26,7 +26,7 @@ FIELDS = {
             "friction_range", "gain_scale_range", "obs_noise", "noise_pos", "noise_joint", "nail_x", "nail_y",
             "action_mode", "action_scale", "head_speed", "turn_rate", "null_gain", "action_clip", "knock_force",
             "max_blows", "clear_height",
-            "w_force", "force_scale", "force_budget_steps", "strike_after_steps", "after_beat", "reward_gamma", "w_distance", "w_aim", "aim_scale",
+            "w_force", "force_scale", "force_budget_steps", "strike_after_steps", "reward_gamma", "w_distance", "w_aim", "aim_scale",
             "start_pose_fraction", "start_pose_velocity", "start_pose_pitch",
             "threads", "backend"],
     "ppo": ["actor_hidden_dims", "critic_hidden_dims", "activation", "obs_normalization", "init_std", "min_std",

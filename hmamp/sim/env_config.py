@@ -58,12 +58,6 @@ class EnvConfig:
             0 turns it off. :meth:`HammerEnv.knock_budget` is the one place it is computed.
         strike_after_steps: the task is a blow on the beat, not at once: a knock before this
             control step (0-based) is a failure (the episode ends, no force term). 0 turns it off.
-        after_beat: what the goal pays after the beat. "steps": every step its distance and aim
-            terms, a knock the steps it forgoes (:func:`hmamp.tasks.hammer.rewards.rest_of_episode`),
-            so an earlier knock is worth more. "knock": no step after the beat pays for itself; a
-            knock pays the steps a knock on the beat forgoes, grown by ``reward_gamma**-(t - beat)``,
-            so to a discounted return a knock anywhere after the beat is worth the same (with
-            ``force_budget_steps``) and a wind-up costs nothing. Needs ``strike_after_steps > 0``.
         reward_gamma: the learner's discount, for the budget; the trainer sets it to PPO's.
         w_distance: weight of r_d = 1 - tanh(d).
         w_aim: weight of the aim term 1 - tanh(d_xy / aim_scale), d_xy the head's horizontal
@@ -111,7 +105,6 @@ class EnvConfig:
     force_scale: float = 100.0
     force_budget_steps: int = 0
     strike_after_steps: int = 0
-    after_beat: str = "steps"
     reward_gamma: float = 0.99
     w_distance: float = 1.0
     w_aim: float = 0.0
@@ -139,9 +132,6 @@ def check_config(cfg: EnvConfig) -> EnvConfig:
         (cfg.null_gain >= 0, "env.null_gain", "must be >= 0 (1/s)"),
         (cfg.force_budget_steps >= 0, "env.force_budget_steps", "must be >= 0"),
         (cfg.strike_after_steps >= 0, "env.strike_after_steps", "must be >= 0"),
-        (cfg.after_beat in ("steps", "knock"), "env.after_beat", "must be 'steps' or 'knock'"),
-        (cfg.after_beat == "steps" or cfg.strike_after_steps > 0, "env.after_beat",
-         "'knock' needs a beat (env.strike_after_steps > 0)"),
         (cfg.max_blows >= 0, "env.max_blows", "must be >= 0 (0 = until the time limit)"),
         (cfg.clear_height >= 0, "env.clear_height", "must be >= 0 (m)"),
         (0.0 <= cfg.start_pose_fraction <= 1.0, "env.start_pose_fraction", "must be in [0, 1]"),

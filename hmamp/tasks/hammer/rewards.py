@@ -2,12 +2,10 @@
 function weighted in :class:`hmamp.sim.env_config.EnvConfig` (``w_force``, ``w_distance``,
 ``w_aim``), and how the style reward ``r_s`` is paid around the knock (``TrainConfig.style_payout``).
 
-A knock ends the episode (``max_blows = 1``): :func:`ended_by_blows_pays` pays the per-step terms
-for the steps it forgoes, as if the head stayed on the nail, so a knock never costs the rewards it
-ends (AMP's strike task pays the hit for the whole episode); :func:`knock_budget` makes a knock
-anywhere inside the strike's time budget worth the same to a return discounted by
-``reward_gamma``. With ``after_beat = "knock"`` nothing after the beat pays but the knock, the
-same wherever it lands (:func:`own_step_pays`).
+A knock ends the episode (``max_blows = 1``): :func:`rest_of_episode` pays the per-step terms for
+the steps it forgoes, as if the head stayed on the nail, so a knock never costs the rewards it ends
+(AMP's strike task pays the hit for the whole episode); :func:`knock_budget` makes a knock anywhere
+inside the strike's time budget worth the same to a return discounted by ``reward_gamma``.
 """
 
 from __future__ import annotations
@@ -25,26 +23,6 @@ def rest_of_episode(cfg: EnvConfig, step: np.ndarray) -> np.ndarray:
     return g * (1.0 - g**left) / (1.0 - g) if g < 1.0 else left.astype(np.float64)
 
 
-def ended_by_blows_pays(cfg: EnvConfig, step: np.ndarray) -> np.ndarray:
-    """How many discounted steps' worth of the per-step terms an episode ended by its blows after
-    ``step`` control steps is paid (``EnvConfig.after_beat``): the steps it forgoes
-    (:func:`rest_of_episode`), or after the beat those a knock on the beat forgoes, grown by
-    ``reward_gamma**-(step - beat)`` so that its worth at the beat does not depend on ``step``."""
-    if cfg.after_beat == "steps":
-        return rest_of_episode(cfg, step)
-    beat = cfg.strike_after_steps
-    return rest_of_episode(cfg, beat) * cfg.reward_gamma ** -(np.asarray(step) - beat).astype(np.float64)
-
-
-def own_step_pays(cfg: EnvConfig, step: np.ndarray) -> np.ndarray:
-    """1 where the step that ends at episode ``step`` (1 = the first) is paid its own per-step
-    terms, 0 after the beat with ``after_beat = "knock"``."""
-    step = np.asarray(step)
-    if cfg.after_beat == "steps":
-        return np.ones(step.shape)
-    return (step <= cfg.strike_after_steps).astype(np.float64)
-
-
 def knock_budget(cfg: EnvConfig, step: np.ndarray) -> np.ndarray:
     """``reward_gamma**-min(step, force_budget_steps)`` for a knock at episode ``step`` (0-based):
     1 without a budget."""
@@ -57,20 +35,19 @@ def force(cfg: EnvConfig, peak_force: np.ndarray, knock: np.ndarray, budget: np.
     return cfg.w_force * np.minimum(peak_force / cfg.force_scale, 1.0) * budget * knock
 
 
-def distance(cfg: EnvConfig, head: np.ndarray, nail: np.ndarray, steps: np.ndarray) -> np.ndarray:
-    """``w_distance * (1 - tanh(d))``, ``d`` m from the hammer face to the nail head, times the
-    ``steps`` it pays for (this one and those of an end, see :func:`goal_terms`)."""
-    return cfg.w_distance * (1.0 - np.tanh(np.linalg.norm(head - nail, axis=1))) * steps
+def distance(cfg: EnvConfig, head: np.ndarray, nail: np.ndarray, rest: np.ndarray) -> np.ndarray:
+    """``w_distance * (1 - tanh(d))``, ``d`` m from the hammer face to the nail head."""
+    return cfg.w_distance * (1.0 - np.tanh(np.linalg.norm(head - nail, axis=1))) * (1.0 + rest)
 
 
-def aim(cfg: EnvConfig, head: np.ndarray, nail: np.ndarray, steps: np.ndarray, axis: np.ndarray) -> np.ndarray:
+def aim(cfg: EnvConfig, head: np.ndarray, nail: np.ndarray, rest: np.ndarray, axis: np.ndarray) -> np.ndarray:
     """``w_aim * (1 - tanh(d_axis / aim_scale))``, ``d_axis`` m the face's distance from the nail's
     outward ``axis`` (3,) (for a table nail its horizontal distance): sharp where the distance term
     is flat, so the head held over the nail is paid for being there (a strike from there lands on
     the nail, not on the block)."""
     d = head - nail
     off_axis = np.linalg.norm(d - (d @ axis)[:, None] * axis, axis=1)
-    return cfg.w_aim * (1.0 - np.tanh(off_axis / cfg.aim_scale)) * steps
+    return cfg.w_aim * (1.0 - np.tanh(off_axis / cfg.aim_scale)) * (1.0 + rest)
 
 
 def goal_terms(cfg: EnvConfig, step: np.ndarray, peak_force: np.ndarray, knock: np.ndarray,
@@ -79,12 +56,11 @@ def goal_terms(cfg: EnvConfig, step: np.ndarray, peak_force: np.ndarray, knock: 
     """The weighted goal terms of a step that ends at episode ``step`` (1 = the first), a diverged
     env paid 0; ``axis`` (3,) the nail's outward axis. Returns ``(terms {name: (N,) float32}, reward (N,) float64, knock budget, rest)``."""
     budget = knock_budget(cfg, step - 1)
-    rest = ended_by_blows_pays(cfg, step) * ended_by_blows
-    steps = own_step_pays(cfg, step) + rest
+    rest = rest_of_episode(cfg, step) * ended_by_blows
     terms = {
         "force": force(cfg, peak_force, knock, budget),
-        "distance": distance(cfg, head, nail, steps),
-        "aim": aim(cfg, head, nail, steps, axis),
+        "distance": distance(cfg, head, nail, rest),
+        "aim": aim(cfg, head, nail, rest, axis),
     }
     reward = np.where(diverged, 0.0, sum(terms.values()))
     terms = {k: np.where(diverged, 0.0, v).astype(np.float32) for k, v in terms.items()}
