@@ -320,7 +320,7 @@ def _knock_in_env0_at_step4(runner: AMPRunner, budget: float = 1.0) -> torch.Ten
     r_s = torch.tensor([[0.2, 0.5], [0.6, 0.5]])
     ended = np.array([[False, False], [True, False]])
     info = [({"knock": ended[t], "knock_budget": np.full(2, budget)}, ended[t]) for t in range(2)]
-    return runner.style._end_payouts(r_s, info, np.array([[3, 0], [4, 1]]), beta=0.4)
+    return runner.style._end_payouts(r_s, info, beta=0.4)
 
 
 def test_style_payout_knock_pays_the_whole_episode_style_at_the_knock_only():
@@ -353,9 +353,8 @@ def test_style_payout_beat_pays_each_step_before_the_beat_only():
     expected = judged.reshape(steps, 2).cpu() * torch.from_numpy(episode_step < 3)
     assert (judged.reshape(steps, 2)[3:] > 0).any() and (expected[3:, 0] == 0).all() and (expected[1:, 1] == 0).all()
     torch.testing.assert_close(paid, expected)
-    for payout in ("beat", "beat-even"):
-        with pytest.raises(UserError, match="style_payout"):
-            make_runner(config_io.override(tiny_config(0.4), [f"style_payout={payout}"]), progress=False)
+    with pytest.raises(UserError, match="style_payout"):
+        make_runner(config_io.override(tiny_config(0.4), ["style_payout=beat"]), progress=False)
 
 
 def test_style_payout_step_pays_an_episode_its_blows_end_the_rest_at_its_mean_style():
@@ -367,30 +366,7 @@ def test_style_payout_step_pays_an_episode_its_blows_end_the_rest_at_its_mean_st
     rest = np.array([[0.0, 0.0], [7.5, 0.0]])  # env 0 ends by its blows at step 2 and forgoes 7.5 steps
     info = [({"knock": ended[t], "rest": rest[t]}, ended[t]) for t in range(2)]
     expected = torch.tensor([[0.0, 0.0], [0.4 * 0.4 * 7.5, 0.0]])  # beta * mean(0.2, 0.6) * rest
-    torch.testing.assert_close(runner.style._end_payouts(r_s, info, np.array([[0, 0], [1, 1]]), beta=0.4), expected)
-
-
-@pytest.mark.parametrize("knock_at", [5, 7, 10])
-def test_style_payout_beat_even_pays_a_knock_after_the_beat_the_same_at_the_beat(knock_at):
-    """With ``beat-even`` the style a knock's end pays is worth the same at the beat, wherever after
-    it the knock lands; with ``beat`` a sooner knock earns more (the steps it forgoes)."""
-    beat, g = 4, 0.99
-    worth = {}
-    for payout in ("beat", "beat-even"):
-        cfg = config_io.override(tiny_config(0.4, num_envs=2), [f"style_payout={payout}", "env.episode_steps=12",
-                                                                 f"env.strike_after_steps={beat}"])
-        runner = make_runner(cfg, progress=False)
-        runner.style.restart()
-        r_s = torch.tensor([[0.2, 0.5], [0.6, 0.5]])
-        ended = np.array([[False, False], [True, False]])
-        rest = np.array([[0.0, 0.0], [runner.env.rest_of_episode(np.array(knock_at)), 0.0]])
-        info = [({"knock": ended[t], "rest": rest[t], "ended_by_blows": ended[t]}, ended[t]) for t in range(2)]
-        paid = runner.style._end_payouts(r_s, info, np.array([[knock_at - 2, 0], [knock_at - 1, 1]]), beta=0.4)
-        assert paid[0].eq(0).all() and paid[1, 1] == 0
-        worth[payout] = float(paid[1, 0]) * g ** (knock_at - beat)  # discounted to the beat
-    on_the_beat = 0.4 * 0.4 * sum(g**k for k in range(1, 12 - beat + 1))
-    assert worth["beat-even"] == pytest.approx(on_the_beat, rel=1e-5)
-    assert worth["beat"] < on_the_beat  # a later knock forgoes fewer steps, and is paid fewer
+    torch.testing.assert_close(runner.style._end_payouts(r_s, info, beta=0.4), expected)
 
 
 def test_recorded_windows_carry_their_episode_start_padding():

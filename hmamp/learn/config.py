@@ -229,11 +229,7 @@ class TrainConfig:
             step but paid only at a knock, as beta_s * (the episode's mean style) * sum_{k<L}
             gamma^k (L the step limit), inside the env's strike time budget undiscounted like
             the force term: a held wind-up then earns nothing. "beat": every step before
-            ``env.strike_after_steps``, after it only at the end by the blows (:mod:`hmamp.learn.style`),
-            for the steps that end forgoes: a sooner knock earns more style. "beat-even": as "beat",
-            but the end pays the steps a knock on the beat forgoes, grown by gamma^-(t - beat): to
-            the style's return a knock anywhere after the beat is worth the same, so a later,
-            wound-up one costs no style (:mod:`hmamp.tasks.hammer.rewards`).
+            ``env.strike_after_steps``, after it only at the end by the blows (:mod:`hmamp.learn.style`).
         reward_dt_scale: multiply the mixed reward by the control period (legged_gym; ``paper``).
         init_from: a training checkpoint whose actor and critic (with their observation
             normalisers and the action std) start this run ("" = random weights); its optimizer,
@@ -273,10 +269,9 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.save_interval >= 1, "save_interval", "must be >= 1"),
         (cfg.style_weight >= 0, "style_weight", "must be >= 0"),
         (cfg.goal_weight >= 0, "goal_weight", "must be >= 0"),
-        (cfg.style_payout in ("step", "beat", "beat-even", "knock"), "style_payout",
-         "must be 'step', 'beat', 'beat-even' or 'knock'"),
-        (not cfg.style_payout.startswith("beat") or cfg.env.strike_after_steps > 0, "style_payout",
-         f"{cfg.style_payout!r} needs env.strike_after_steps > 0"),
+        (cfg.style_payout in ("step", "beat", "knock"), "style_payout", "must be 'step', 'beat' or 'knock'"),
+        (cfg.style_payout != "beat" or cfg.env.strike_after_steps > 0, "style_payout",
+         "'beat' needs env.strike_after_steps > 0"),
         (m.history >= 1, "motion.history", "must be >= 1"),
         (m.time_scale > 0, "motion.time_scale", "must be > 0"),
         (m.speed_cap >= 0, "motion.speed_cap", "must be >= 0 (m/s; 0 = off)"),

@@ -121,22 +121,20 @@ class StyleReward:
         paid = judged * self.task_rewards.style_paid_each_step(cfg.style_payout, episode_step, cfg.env)
         beta = cfg.style_weight
         reward = (scale * beta * paid.reshape(-1).to(self.device)).reshape(steps, n, 1)
-        reward = reward + scale * self._end_payouts(judged, steps_info, episode_step, beta).unsqueeze(-1).to(self.device)
+        reward = reward + scale * self._end_payouts(judged, steps_info, beta).unsqueeze(-1).to(self.device)
         stats = {"reward/style": float(paid.mean()), "amp/style_judged": float(judged.mean()),
                  "amp/D_policy_rollout": float(d.mean()), "amp/style_weight": beta}
         return reward, paid, stats
 
-    def _end_payouts(self, r_s: torch.Tensor, steps_info: list[tuple[dict, np.ndarray]], episode_step: np.ndarray,
-                     beta: float) -> torch.Tensor:
-        """(T, N): what each step (starting at ``episode_step``, 0-based) pays at its episode's
-        mean style so far (the task's ``style_at_the_end``)."""
+    def _end_payouts(self, r_s: torch.Tensor, steps_info: list[tuple[dict, np.ndarray]], beta: float) -> torch.Tensor:
+        """(T, N): what each step pays at its episode's mean style so far (the task's
+        ``style_at_the_end``)."""
         out = torch.zeros_like(r_s)
         for t, (info, done) in enumerate(steps_info):
             self._style_sum += r_s[t]
             self._style_count += 1
             mean = self._style_sum / self._style_count
-            out[t] = self.task_rewards.style_at_the_end(self.cfg.style_payout, info, mean, beta, self.cfg.ppo.gamma,
-                                                        self.cfg.env, episode_step[t] + 1)
+            out[t] = self.task_rewards.style_at_the_end(self.cfg.style_payout, info, mean, beta, self.cfg.ppo.gamma, self.cfg.env)
             ended = torch.from_numpy(done)
             self._style_sum[ended] = 0.0
             self._style_count[ended] = 0.0

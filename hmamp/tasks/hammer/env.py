@@ -177,7 +177,6 @@ class HammerEnv(ArmEnv):
             "blows": self.blows.count.copy(),  # blows counted in the episode so far
             "knock_budget": budget,  # what a knock in this step is worth, relative to one at step 0
             "rest": rest,  # discounted steps that an episode ended by its blows in this step forgoes
-            "ended_by_blows": ends["blows_done"] & ~failure,
             "success": ends["success"],
             "failure": failure,
             # which contact ended a failed episode (several can in one step)

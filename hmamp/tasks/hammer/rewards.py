@@ -69,33 +69,22 @@ def goal_terms(cfg: EnvConfig, step: np.ndarray, peak_force: np.ndarray, knock: 
 
 def style_paid_each_step(payout: str, episode_step: np.ndarray, cfg: EnvConfig) -> torch.Tensor:
     """Which transitions (at ``episode_step``, (T, N)) are paid their own ``r_s``: all (``step``),
-    those before the beat ``strike_after_steps`` (``beat``, ``beat-even``), none (``knock``)."""
+    those before the beat ``strike_after_steps`` (``beat``), none (``knock``)."""
     if payout == "knock":
         return torch.zeros(episode_step.shape)
-    if payout.startswith("beat"):
+    if payout == "beat":
         return torch.from_numpy(episode_step < cfg.strike_after_steps).float()
     return torch.ones(episode_step.shape)
 
 
-def even_after_beat(cfg: EnvConfig, step: np.ndarray) -> np.ndarray:
-    """The discounted steps a knock on the beat forgoes, grown by ``reward_gamma**-(step - beat)``
-    for an end after ``step`` control steps: worth the same at the beat wherever ``step`` lies."""
-    beat = cfg.strike_after_steps
-    return rest_of_episode(cfg, beat) * cfg.reward_gamma ** -(np.asarray(step, np.float64) - beat)
-
-
 def style_at_the_end(payout: str, info: dict, mean: torch.Tensor, beta: float, gamma: float,
-                     cfg: EnvConfig, step: np.ndarray) -> torch.Tensor:
-    """What the step that ends at episode ``step`` (N,) (1 = the first) pays at the episode's
-    mean style ``mean`` so far (N,): at a knock ``beta * mean * budget * sum_{k<L} gamma^k``
-    (``knock``: a held wind-up earns nothing, a more human-like swing makes the knock worth more);
-    at an end by the blows ``beta * mean * rest`` (``step`` and ``beat``: ending the episode with a
-    knock costs no style reward) or ``beta * mean * even_after_beat`` (``beat-even``)."""
+                     cfg: EnvConfig) -> torch.Tensor:
+    """What one step pays at the episode's mean style ``mean`` so far (N,): at a knock
+    ``beta * mean * budget * sum_{k<L} gamma^k`` (``knock``: a held wind-up earns nothing, a more
+    human-like swing makes the knock worth more), at an end by the blows ``beta * mean * rest``
+    (``step`` and ``beat``: ending the episode with a knock costs no style reward)."""
     if payout == "knock":
         whole_episode = (1.0 - gamma**cfg.episode_steps) / (1.0 - gamma)
         budget = torch.from_numpy(np.asarray(info["knock_budget"])).float()
         return torch.from_numpy(info["knock"]) * beta * mean * budget * whole_episode
-    if payout == "beat-even":
-        steps = even_after_beat(cfg, step) * np.asarray(info["ended_by_blows"])
-        return beta * mean * torch.from_numpy(steps).float()
     return beta * mean * torch.from_numpy(np.asarray(info["rest"])).float()
