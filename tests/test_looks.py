@@ -49,6 +49,8 @@ def test_looks_keep_the_best_policy_and_leave_training_as_it_was(tmp_path, capsy
     assert doc["best"] == max(doc["looks"], key=score)
     for e in doc["looks"]:
         assert 0.0 <= e["success"] <= 1.0 and 0.0 <= e["swing"] <= 1.0 and e["env_steps"] == e["iteration"] * 16 * 24
+        knock_s = e["knock_time_median_s"]  # NaN (None as read back) when no trial knocked
+        assert (knock_s is None or math.isnan(knock_s)) if e["success"] == 0 else 0.0 < knock_s <= 152 * 0.02
     assert (looked / BEST_POLICY).is_file() and not list(looked.glob(f".{BEST_POLICY}*"))
     assert find_policy_file(looked) == looked / BEST_POLICY and find_policy_file(plain) == plain / "policy.pt"
     assert not (plain / BEST_POLICY).exists() and not (plain / LOOKS_FILE).exists()

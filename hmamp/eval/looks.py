@@ -48,10 +48,13 @@ def look_at_policy(policy_path: Path, env_cfg, trials: int, seed: int, humans, o
     frechet = np.array([t.metrics.frechet for t in result], dtype=np.float64)
     floor = np.array([t.metrics.frechet_floor for t in result], dtype=np.float64)
     knocked = np.isfinite(frechet)
+    knock_s = np.array([t.metrics.time_to_knock for t in result], dtype=np.float64)[success.astype(bool)]
     return {
         "success": float(success.mean()),
         "swing": float((rise >= BACKSWING_RISE).mean()),
         "head_rise_median_m": float(np.median(rise)),
+        # a run that trades its wind-up away knocks sooner (docs/EXPERIMENTS.md, 2026-12-25)
+        "knock_time_median_s": float(np.median(knock_s)) if len(knock_s) else float("nan"),
         "frechet_m": float(frechet[knocked].mean()) if knocked.any() else float("nan"),
         # the least the knocking trials could score from where the arm starts (metrics.frechet_floor)
         "frechet_floor_m": float(floor[knocked].mean()) if knocked.any() else float("nan"),
