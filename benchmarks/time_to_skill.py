@@ -93,7 +93,8 @@ def train_and_evaluate(cfg, out: Path, minutes: float, eval_minutes: float, tria
             e = evaluate(runner, out, trials, seed, humans)
             evals.append(e)
             print(f"{label} {e['train_minutes']:6.2f} min  it {e['iteration']:5d}  success {e['success']:.2f}  "
-                  f"swing {e['swing']:.2f}  rise {e['head_rise_median_m']:.3f} m  knock at {e['knock_time_median_s']:.2f} s  frechet {e['frechet_m']:.3f} m "
+                  f"swing {e['swing']:.2f}  rise {e['head_rise_median_m']:.3f} m  knock at {e['knock_time_median_s']:.2f} s  "
+                  f"frechet {e['frechet_m']:.3f} m "
                   f"(floor {e['frechet_floor_m']:.3f})  arm {e['arm_frechet_rad']:.3f} rad  env steps {e['env_steps']}",
                   flush=True)
             if stop_when is not None and stop_when(e):

@@ -43,17 +43,17 @@ def look_at_policy(policy_path: Path, env_cfg, trials: int, seed: int, humans, o
     controller = ev.PolicyController(load_policy(policy_path, obs_layout=obs_layout))
     placements = ev.nail_placements(env_cfg, trials, seed)
     result = ev.run_trials(controller, env_cfg, placements, seed, humans[0], show_progress=False, human_angles=humans[1])
-    success = np.array([t.metrics.success for t in result])
+    success = np.array([t.metrics.success for t in result], dtype=bool)
     rise = np.array([t.metrics.head_rise for t in result])
     frechet = np.array([t.metrics.frechet for t in result], dtype=np.float64)
     floor = np.array([t.metrics.frechet_floor for t in result], dtype=np.float64)
     knocked = np.isfinite(frechet)
-    knock_s = np.array([t.metrics.time_to_knock for t in result], dtype=np.float64)[success.astype(bool)]
+    knock_s = np.array([t.metrics.time_to_knock for t in result], dtype=np.float64)[success]
     return {
         "success": float(success.mean()),
         "swing": float((rise >= BACKSWING_RISE).mean()),
         "head_rise_median_m": float(np.median(rise)),
-        # a run that trades its wind-up away knocks sooner (docs/EXPERIMENTS.md, 2026-12-25)
+        # s from the start to the knock, median over the trials that knocked (NaN: none did)
         "knock_time_median_s": float(np.median(knock_s)) if len(knock_s) else float("nan"),
         "frechet_m": float(frechet[knocked].mean()) if knocked.any() else float("nan"),
         # the least the knocking trials could score from where the arm starts (metrics.frechet_floor)
