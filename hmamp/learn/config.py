@@ -50,7 +50,7 @@ class PPOConfig:
             per reward, goal and style; their advantages standardised each and mixed
             ``(1 - style_share) * goal + style_share * style`` (:mod:`hmamp.learn.ppo`). Ignored
             without a style reward (``style_weight = 0``), so a style-0 control changes nothing else.
-            The ``prior`` preset's 0.375 and the shares tried: docs/EXPERIMENTS.md.
+            The ``prior`` preset's share and the shares tried: docs/EXPERIMENTS.md.
     """
 
     actor_hidden_dims: tuple[int, ...] = (512, 256, 128)

@@ -77,7 +77,7 @@ def prior() -> TrainConfig:
       over the whole episode (``env.force_budget_steps``), and the aim term (``env.w_aim``);
     * 256 envs, a discriminator step skipped while its batch already tells clips from policy by
       more than ``amp.max_margin``;
-    * a value head per reward, goal and style, their advantages mixed 5 : 3 (``ppo.style_share``);
+    * a value head per reward, goal and style, their advantages mixed 1 : 1 (``ppo.style_share``);
     * looks every 50 iterations keep the best checkpoint (``look``, :mod:`hmamp.eval.looks`).
 
     Why each, and what the options that lost measured: docs/EXPERIMENTS.md.
@@ -94,7 +94,7 @@ def prior() -> TrainConfig:
     cfg.look.warn_after_steps = 9_200_000
     cfg.style_weight, cfg.style_payout = 2.0, "beat"
     cfg.ppo.init_std, cfg.ppo.noise_correlation, cfg.ppo.learning_rate = 0.5, 0.9, 5e-4
-    cfg.ppo.style_share = 0.375
+    cfg.ppo.style_share = 0.5
     cfg.ppo.actor_hidden_dims = cfg.ppo.critic_hidden_dims = (256, 128, 64)
     cfg.amp.hidden_dims = (512, 256)
     return cfg
