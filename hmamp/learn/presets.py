@@ -90,8 +90,8 @@ def prior() -> TrainConfig:
     cfg.amp.grad_penalty, cfg.amp.learning_rate, cfg.amp.num_updates = 40.0, 2e-5, 1
     cfg.amp.max_margin = 1.3
     cfg.look.every = 50
-    # where the last of the measured held-out runs that met the skill first had it (docs/EXPERIMENTS.md)
-    cfg.look.warn_after_steps = 9_200_000
+    # by here nine of the ten measured held-out runs had met the skill (docs/EXPERIMENTS.md)
+    cfg.look.warn_after_steps = 8_300_000
     cfg.style_weight, cfg.style_payout = 2.0, "beat"
     cfg.ppo.init_std, cfg.ppo.noise_correlation, cfg.ppo.learning_rate = 0.5, 0.9, 5e-4
     cfg.ppo.style_share = 0.5
