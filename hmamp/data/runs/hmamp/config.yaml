@@ -1,4 +1,5 @@
 env:
+  task: hammer
   num_envs: 256
   episode_steps: 152
   control_dt: 0.02
@@ -36,6 +37,8 @@ env:
   strike_after_steps: 75
   reward_gamma: 0.99
   w_distance: 1.0
+  w_aim: 1.0
+  aim_scale: 0.02
   start_pose_fraction: 0.5
   start_pose_velocity: true
   start_pose_pitch: clip
@@ -69,7 +72,7 @@ ppo:
   use_clipped_value_loss: false
   schedule: fixed
   desired_kl: 0.01
-  style_share: 0.375
+  style_share: 0.5
 motion:
   clips:
   - ../shared/datasets/hammer_motions
@@ -77,6 +80,7 @@ motion:
   features: all
   time_scale: 5.0
   upswing_height: 0.0
+  speed_cap: 0.0
 amp:
   hidden_dims:
   - 512
@@ -104,13 +108,14 @@ bc:
   anchor_steps: 0
   anchor_learning_rate: 2.0e-05
 look:
-  every: 0
+  every: 50
   trials: 50
   seed: 1
-num_iterations: 1044
+  warn_after_steps: 8300000
+num_iterations: 800
 num_steps_per_env: 24
 save_interval: 50
-seed: 3
+seed: 4
 goal_weight: 0.6
 style_weight: 2.0
 style_payout: beat
