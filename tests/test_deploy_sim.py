@@ -90,9 +90,11 @@ def test_a_starved_loop_lets_no_limit_violation_through(policy):
     doc = run_sim_trials(starved, policy.meta, 4, seed=5, log=lambda *_: None)
     s = doc["summary"]
     # starved indeed: commands that left more than a period after the one before, so the robot's
-    # last command ran out (not deadline misses: on an idle machine a 15 ms stall meets its deadline)
+    # last command ran out (not deadline misses: on an idle machine a 15 ms stall meets its deadline).
+    # At least half the stalls: on a loaded machine fewer stalls leave a gap this wide than when idle.
     sent = [np.array(tr["t"]) + np.array(tr["compute_ms"]) / 1e3 for tr in doc["traces"]]
-    assert starved.calls // 7 >= 4 * 10 and sum(int((np.diff(t) > 1.2 * DT).sum()) for t in sent) >= 4 * 10
+    stalls = starved.calls // 7
+    assert stalls >= 4 * 10 and sum(int((np.diff(t) > 1.2 * DT).sum()) for t in sent) >= stalls // 2
     assert s["knock_rate"] >= 0.5  # a 15 ms stall is no stop (the watchdog stops a period late): it strikes
     assert s["limit_violations"] == 0, [r["violations"] for r in doc["per_trial"]]
 

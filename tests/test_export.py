@@ -73,7 +73,7 @@ def test_sidecar_says_what_a_controller_needs(policy):
     assert [e["name"] for e in meta["observation"]["layout"]][:3] == ["head_pos", "nail_pos", "head_to_nail"]
     assert sum(e["size"] for e in meta["observation"]["layout"]) == meta["observation"]["dim"] == 36
     assert all(e["units"] for e in meta["observation"]["layout"])
-    assert meta["provenance"]["commit"] == "4b48587aad0d8dd3391866c26d4e5b08a5f50a32"
+    assert meta["provenance"]["commit"] == "ea3a9ce8d7bf06ad93c14f036323c42ce8701b96"  # the shipped run's PROVENANCE
     assert len(meta["provenance"]["config_sha256"]) == 64
     assert json.loads(Path(str(path) + ".json").read_text()) == meta
 
