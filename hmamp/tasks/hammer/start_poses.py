@@ -33,9 +33,9 @@ NUM_RADII = 6  # nail distances in the table
 
 @dataclass
 class StartPoses:
-    """``poses (R, M, 7)`` rad for the nails of the rows, keyed by ``rows (R,)`` (m: the hammer
-    task's distance from the base), and the reference frames they come from (``frames (M,)``,
-    indices into the offsets given).
+    """``poses (R, M, 7)`` rad for the nails of the rows, keyed by ``rows (R,)`` or ``(R, D)`` (the
+    hammer task's distance from the base, m; the wall nail's place on the board, y and z, m), and
+    the reference frames they come from (``frames (M,)``, indices into the offsets given).
     ``velocities (R, M, 7)`` rad/s: the joint velocities of the reference there (zeros when
     none were given; a turn of joint 1 toward the nail leaves them unchanged).
     ``yaw_sign``: +1 if joint 1 turns the arm counter-clockwise seen from above, else -1."""
@@ -47,10 +47,12 @@ class StartPoses:
     velocities: np.ndarray | None = None
 
     def sample(self, keys: np.ndarray, turn: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """One random reference pose (k, 7) rad per nail, from the row nearest its key (k,),
-        turned by ``turn`` (k,) rad about the base's vertical axis toward it, and its joint
+        """One random reference pose (k, 7) rad per nail, from the row nearest its key (k,) or
+        (k, D), turned by ``turn`` (k,) rad about the base's vertical axis toward it, and its joint
         velocities (k, 7) rad/s."""
-        ri = np.argmin(np.abs(self.rows[None, :] - np.asarray(keys)[:, None]), axis=1)
+        rows = self.rows.reshape(len(self.rows), -1)
+        keys = np.asarray(keys, np.float64).reshape(len(turn), -1)
+        ri = np.argmin(np.linalg.norm(rows[None] - keys[:, None], axis=2), axis=1)
         mi = rng.integers(0, self.poses.shape[1], len(ri))
         q = self.poses[ri, mi].copy()
         q[:, 0] += self.yaw_sign * np.asarray(turn)
@@ -80,7 +82,7 @@ def reference_start_poses(model: mujoco.MjModel, head_offsets: np.ndarray, pitch
                           pitch_rates: np.ndarray | None = None, frame: np.ndarray | None = None,
                           home: np.ndarray = gen3.HOME_QPOS) -> StartPoses:
     """Solve the table. ``head_offsets (M, 3)`` m, head minus target in the strike frame;
-    ``pitches (M,)`` rad (:func:`tool_pitch`); the rows' keys ``rows (R,)`` and nail heads
+    ``pitches (M,)`` rad (:func:`tool_pitch`); the rows' keys ``rows (R,)`` or ``(R, D)`` and nail heads
     ``nails (R, 3)`` m (on the base's +x side); ``frame`` (3, 3) the strike frame's axes in the
     world, as columns (``None``: the table's, yawed toward each head target, as
     :func:`hmamp.tasks.hammer.scripted.solve_ik`); ``home`` (7,) rad the first warm start.

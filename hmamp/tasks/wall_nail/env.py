@@ -24,6 +24,7 @@ AXIS = np.array([-1.0, 0.0, 0.0])  # the nail's outward axis: toward the arm
 # (the hammer task's start turned as the strike frame turns; tests/test_wall_nail.py checks it)
 HOME_QPOS = np.array([-0.038, -0.0102, 3.1823, -2.3927, 3.1453, -0.8117, 1.5686])
 HOME_DISTANCE = 0.25  # m from the nail head along its axis, at the home pose
+NAIL_Y_ROWS = 5  # reference-start rows across the board (with NUM_RADII heights): 0.1 m apart
 
 
 class WallNailEnv(HammerEnv):
@@ -53,13 +54,16 @@ class WallNailEnv(HammerEnv):
         self.backend.set_body_pos(ids, "nail_mount", np.column_stack([np.full(len(ids), BOARD_X), placement]))
 
     def use_reference_starts(self, clips: list, time_scale: float) -> None:
-        """Reference starts from ``clips`` in the wall's strike frame, one table row per nail height
-        (y = 0; joint 1 turns them toward nails off the centre line, nearly the frame they need)."""
-        heights = np.linspace(*NAIL_Z, NUM_RADII)
-        nails = np.column_stack([np.full_like(heights, NAIL_HEAD_X), np.zeros_like(heights), heights])
+        """Reference starts from ``clips`` in the wall's strike frame, one table row per nail of a
+        grid over the board's nail region (y, z). Every wall nail has the same strike frame, so a
+        row serves the nails nearest it as it is: turning joint 1 toward a nail off the centre line,
+        as the table's rows do, would tilt the hammer off the nail's axis."""
+        ys, zs = np.meshgrid(np.linspace(*self.cfg.nail_y, NAIL_Y_ROWS), np.linspace(*NAIL_Z, NUM_RADII), indexing="ij")
+        places = np.column_stack([ys.ravel(), zs.ravel()])
+        nails = np.column_stack([np.full(len(places), NAIL_HEAD_X), places])
         frame = strike_plane_rotation(np.zeros(3), nails[0], self.target_axis).T  # the same for every row
-        self.set_start_poses(motion_start_poses(self.model, self.cfg, clips, time_scale, heights, nails, frame,
+        self.set_start_poses(motion_start_poses(self.model, self.cfg, clips, time_scale, places, nails, frame,
                                                 self.HOME_QPOS))
 
     def _start_pose_keys(self, placement: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return placement[:, 1], np.arctan2(placement[:, 0], NAIL_HEAD_X)
+        return placement, np.zeros(len(placement))
