@@ -89,6 +89,19 @@ def test_reference_starts_put_the_head_out_from_the_board_as_the_clips_put_it_ab
     assert out.min() > 0.04 and np.median(out) > 0.15  # wound up, away from the board
 
 
+def test_reference_starts_off_the_centre_line_keep_the_head_in_the_nail_s_strike_plane():
+    # the clips swing in their strike plane; a start for a nail 0.2 m aside must be there too
+    # (a turn of joint 1 toward it, as the table's rows take, puts heads 0.1 m aside)
+    env = make_env(EnvConfig(task="wall-nail", num_envs=16, start_pose_fraction=1.0, **CLEAN), seed=1)
+    from hmamp.motion.clip import reference_clips
+
+    env.use_reference_starts(reference_clips([], 0.275), 5.0)
+    for y in (-0.2, 0.2):
+        env.reset(seed=2, placement=np.tile([y, 0.25], (16, 1)))
+        aside = env.keypoints()[:, 6, 1] - env.targets()[:, 1]
+        assert np.abs(aside).max() < 0.03
+
+
 def test_train_and_evaluate_by_task(tmp_path, capsys):
     out = tmp_path / "wall"
     assert main(["train", "--no-progress", "--task", "wall-nail", "--preset", "quick", "--iterations", "2",
