@@ -2,9 +2,10 @@
 
 A table of joint angles, one per (table row, reference frame), that put the hammer head where
 the reference puts it relative to the point struck, in the nail's strike frame, with the hammer
-pitched as the reference's tool axis. A row is a nail on the base's +x side: for the table nail
-one per distance from the base; nails anywhere else are served by turning joint 1 (a vertical
-axis through the base origin) toward the nail. A task gives the rows' nails and its frame.
+pitched as the reference's tool axis. A task gives the rows' nails, their keys and its frame:
+for the table nail a row per distance from the base, on its +x side, and nails anywhere else
+are served by turning joint 1 (a vertical axis through the base origin) toward the nail; for the
+wall nail a row per place on the board (y, z), no turn.
 :func:`motion_start_poses` makes the table from the motion clips of a run (both halves of the
 concept live here). Training episodes can start from these poses (``EnvConfig.start_pose_fraction``): the learner
 then meets the raised, wound-up states of a human swing from the first iteration. With the
