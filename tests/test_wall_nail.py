@@ -14,6 +14,8 @@ from hmamp.baselines.dppcp import DPPCPController
 from hmamp.cli import main
 from hmamp.eval.evaluate import nail_placements, run_trials
 from hmamp.learn.config import TrainConfig
+from hmamp.motion.clip import reference_clips
+from hmamp.motion.features import HEAD
 from hmamp.sim.env_config import EnvConfig
 from hmamp.tasks import make_env
 from hmamp.tasks.hammer.scripted import scripted_strike_actions
@@ -81,11 +83,9 @@ def test_dppcp_knocks_the_wall_nail_face_on_without_a_backswing():
 
 def test_reference_starts_put_the_head_out_from_the_board_as_the_clips_put_it_above_the_nail():
     env = make_env(EnvConfig(task="wall-nail", num_envs=16, start_pose_fraction=1.0, **CLEAN), seed=1)
-    from hmamp.motion.clip import reference_clips
-
     env.use_reference_starts(reference_clips([], 0.275), 5.0)
     env.reset(seed=2)
-    out = (env.keypoints()[:, 6] - env.targets()) @ env.target_axis  # m in front of the board
+    out = (env.keypoints()[:, HEAD] - env.targets()) @ env.target_axis  # m in front of the board
     assert out.min() > 0.04 and np.median(out) > 0.15  # wound up, away from the board
 
 
@@ -93,12 +93,10 @@ def test_reference_starts_off_the_centre_line_keep_the_head_in_the_nail_s_strike
     # the clips swing in their strike plane; a start for a nail 0.2 m aside must be there too
     # (a turn of joint 1 toward it, as the table's rows take, puts heads 0.1 m aside)
     env = make_env(EnvConfig(task="wall-nail", num_envs=16, start_pose_fraction=1.0, **CLEAN), seed=1)
-    from hmamp.motion.clip import reference_clips
-
     env.use_reference_starts(reference_clips([], 0.275), 5.0)
     for y in (-0.2, 0.2):
         env.reset(seed=2, placement=np.tile([y, 0.25], (16, 1)))
-        aside = env.keypoints()[:, 6, 1] - env.targets()[:, 1]
+        aside = env.keypoints()[:, HEAD, 1] - env.targets()[:, 1]
         assert np.abs(aside).max() < 0.03
 
 
