@@ -6,6 +6,7 @@ from __future__ import annotations
 import gymnasium as gym
 import mujoco
 import numpy as np
+import pytest
 from gymnasium.utils.env_checker import check_env
 
 import hmamp  # noqa: F401  (registers hmamp/WallNail-v0)
@@ -81,19 +82,26 @@ def test_dppcp_knocks_the_wall_nail_face_on_without_a_backswing():
     assert not any(t.metrics.backswing for t in trials)
 
 
-def test_reference_starts_put_the_head_out_from_the_board_as_the_clips_put_it_above_the_nail():
+@pytest.fixture(scope="module")
+def reference_start_env():
+    """16 wall-nail envs that start every episode from the built-in clip's reference starts (the
+    table is solved once: 30 rows of inverse kinematics)."""
     env = make_env(EnvConfig(task="wall-nail", num_envs=16, start_pose_fraction=1.0, **CLEAN), seed=1)
     env.use_reference_starts(reference_clips([], 0.275), 5.0)
+    return env
+
+
+def test_reference_starts_put_the_head_out_from_the_board_as_the_clips_put_it_above_the_nail(reference_start_env):
+    env = reference_start_env
     env.reset(seed=2)
     out = (env.keypoints()[:, HEAD] - env.targets()) @ env.target_axis  # m in front of the board
     assert out.min() > 0.04 and np.median(out) > 0.15  # wound up, away from the board
 
 
-def test_reference_starts_off_the_centre_line_keep_the_head_in_the_nail_s_strike_plane():
+def test_reference_starts_off_the_centre_line_keep_the_head_in_the_nail_s_strike_plane(reference_start_env):
     # the clips swing in their strike plane; a start for a nail 0.2 m aside must be there too
     # (a turn of joint 1 toward it, as the table's rows take, puts heads 0.1 m aside)
-    env = make_env(EnvConfig(task="wall-nail", num_envs=16, start_pose_fraction=1.0, **CLEAN), seed=1)
-    env.use_reference_starts(reference_clips([], 0.275), 5.0)
+    env = reference_start_env
     for y in (-0.2, 0.2):
         env.reset(seed=2, placement=np.tile([y, 0.25], (16, 1)))
         aside = env.keypoints()[:, HEAD, 1] - env.targets()[:, 1]
